@@ -20,6 +20,7 @@ from __future__ import annotations
 BITS = 20
 OFFSET = 1 << (BITS - 1)
 MASK = (1 << BITS) - 1
+ZSTEP = 1 << (2 * BITS)  # the packed step of one unit up; cells below it have z == 0
 
 PX, NX, PY, NY, PZ, NZ = range(6)
 FACES = (PX, NX, PY, NY, PZ, NZ)

@@ -1,0 +1,71 @@
+"""Actors: a module is a plain object with a role, a mailbox and a protocol endpoint.
+
+No asyncio Task per actor: one scheduler drives every module from a ready queue,
+which costs about a microsecond a message and a hundred bytes an idle actor.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from protocols.qr import Endpoint
+
+    from .context import Context
+
+# What happened to a module's position since its last turn (``on_moved``).
+MOVED, PUSHED, PULLED, DENIED, ABORTED = 1, 2, 3, 4, 5
+HOW = {MOVED: "moved", PUSHED: "pushed", PULLED: "pulled", DENIED: "denied", ABORTED: "aborted"}
+
+
+class Role:
+    """What a module does.  A role reacts to messages and ticks through its
+    :class:`Context` only: it never sees positions, the world, the clock or the
+    transport.  Subclasses keep constant-size state in ``__slots__``."""
+
+    __slots__ = ()
+    name = "role"
+
+    def on_start(self, ctx: Context) -> None:
+        """The module has just taken this role."""
+
+    def on_tell(self, ctx: Context, face: int, kind: int, body: tuple) -> None:
+        """A one-way message arrived on ``face``."""
+
+    def on_question(self, ctx: Context, face: int, kind: int, body: tuple) -> tuple | None:
+        """A question arrived on ``face``: return the reply body, or ``None`` to
+        stay silent for now (the asker keeps asking)."""
+        return None
+
+    def on_reply(self, ctx: Context, face: int, kind: int, body: tuple) -> None:
+        """The reply to this module's question ``kind`` on ``face`` (exactly once)."""
+
+    def on_moved(self, ctx: Context, how: int) -> None:
+        """This module's position changed (``MOVED``, ``PUSHED``, ``PULLED``) or its
+        move request failed (``DENIED``, ``ABORTED``)."""
+
+    def on_tick(self, ctx: Context) -> None:
+        """The module's turn, after its messages were read."""
+
+    def state(self) -> tuple:
+        """The role's whole state as a flat tuple (for tests and the viewer)."""
+        return tuple(getattr(self, s) for s in self.__slots__)
+
+
+class Module:
+    """One actor.  ``mail`` holds ``(face, envelope)`` pairs."""
+
+    __slots__ = ("id", "role", "mail", "ep", "keep", "moved", "rank", "queued", "ticks", "until")
+
+    def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
+        self.id = mid
+        self.role = role
+        self.mail: deque | None = None
+        self.ep: Endpoint | None = None
+        self.keep = False  # the role asked for another turn
+        self.moved = 0  # latest position event, delivered at the next turn
+        self.rank = rank  # place in the scheduling order
+        self.queued = -1  # the step for which it is queued (-1: not queued)
+        self.ticks = 0  # turns taken (the module's own clock)
+        self.until = 0  # inactive (paused) until this step

@@ -1,0 +1,129 @@
+"""The asynchronous model: no global rounds.
+
+Each module acts on its own clock (a period near one time unit, fixed per module
+from the seed, and a random phase); messages take a latency drawn from a
+distribution; a granted move takes effect at the end of the step in which its
+duration runs out.  In virtual time this is a discrete-event simulation, with
+events kept in a heap keyed ``(time, sequence)`` so equal-time events always come
+out in the same order.  :class:`WallClockRuntime` runs the same events against
+the asyncio loop's clock.
+
+Time step ``t`` is the virtual interval ``(t - 1, t]``; the invariants are
+checked on the configuration at the end of each step.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+
+from ..authority import Move
+from ..random_streams import stream
+from .actor import DENIED, Module
+from .base import Runtime
+
+TURN, MESSAGE = 0, 1
+
+
+class AsynchronousRuntime(Runtime):
+    model = "asynchronous"
+    latency = 0
+
+    def __init__(
+        self,
+        *args,
+        latency: tuple[float, float] = (0.05, 0.5),
+        period_jitter: float = 0.1,
+        **kwargs,
+    ) -> None:
+        super().__init__(*args, **kwargs)
+        self.lat_lo, self.lat_hi = latency
+        rng = stream(self.seed, "schedule/clocks")
+        n = len(self.modules)
+        self._period = [1.0 + period_jitter * (2.0 * rng.random() - 1.0) for _ in range(n)]
+        self._next_ok = [rng.random() for _ in range(n)]  # earliest time of the next turn
+        self._scheduled = bytearray(n)
+        self._lat = stream(self.seed, "schedule/latency")
+        self._heap: list[tuple] = []
+        self._seq = itertools.count()
+        self.now = 0.0
+
+    # -- clock ------------------------------------------------------------------------
+    async def _wait_until(self, when: float) -> None:
+        """Virtual time: nothing to wait for."""
+
+    def _push(self, when: float, *event) -> None:
+        heapq.heappush(self._heap, (when, next(self._seq), *event))
+
+    # -- scheduling -------------------------------------------------------------------
+    def wake(self, m: Module) -> None:
+        mid = m.id
+        if self._scheduled[mid]:
+            return
+        self._scheduled[mid] = 1
+        when = max(self._next_ok[mid], self.now, float(m.until))
+        self._push(when, TURN, mid)
+
+    def wake_later(self, m: Module) -> None:
+        self.wake(m)
+
+    def pause(self, m: Module, steps: int) -> None:
+        m.until = self.t + steps
+        self.wake(m)
+
+    def request_move(self, m: Module, face: int, kind: str, b: int | None) -> str | None:
+        duration = self.policy.move_duration() if self.policy is not None else 1
+        why = self.authority.request(m.id, face, kind, b, duration, deferred=True)
+        if why is not None:
+            m.moved = DENIED
+        return why
+
+    # -- the transport's view of time -------------------------------------------------
+    def _post(self, dest: int, face_in: int, env: tuple, extra: int) -> None:
+        lat = self.lat_lo + (self.lat_hi - self.lat_lo) * self._lat.random()
+        self._push(self.now + lat + extra, MESSAGE, dest, face_in, env)
+
+    async def advance(self) -> list[Move]:
+        self.t = t = self.t + 1
+        authority = self.authority
+        authority.begin_step(t)
+        heap = self._heap
+        modules = self.modules
+        limit = float(t)
+        while heap and heap[0][0] <= limit:
+            event = heapq.heappop(heap)
+            when = event[0]
+            await self._wait_until(when)
+            self.now = when
+            if event[2] == TURN:
+                mid = event[3]
+                self._scheduled[mid] = 0
+                m = modules[mid]
+                self._next_ok[mid] = when + self._period[mid]
+                self.turn(m)
+            else:
+                self.transport.send(event[3], event[4], event[5], 0)
+        self.now = limit
+        authority.end_step(t)
+        return authority.moves
+
+
+class WallClockRuntime(AsynchronousRuntime):
+    """The asynchronous model on the asyncio loop's clock: one time step lasts
+    ``seconds_per_step`` of wall time.  Not reproducible, by nature."""
+
+    model = "asynchronous-wallclock"
+
+    def __init__(self, *args, seconds_per_step: float = 0.01, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.seconds_per_step = seconds_per_step
+        self._t0: float | None = None
+
+    async def _wait_until(self, when: float) -> None:
+        loop = asyncio.get_running_loop()
+        if self._t0 is None:
+            self._t0 = loop.time()
+        delay = self._t0 + when * self.seconds_per_step - loop.time()
+        if delay > 0:
+            await asyncio.sleep(delay)

@@ -1,0 +1,226 @@
+"""What every execution model shares: modules, the physical link layer, the
+fault policy, mailboxes, turns and move notifications.
+
+A scheduler subclass decides only *when* a module takes its turn, when a sent
+envelope is due, and how a move request reaches the authority.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+from protocols.messages import Tag
+from protocols.qr import Endpoint, dispatch
+
+from ..authority import Authority, Move
+from ..lattice import DELTA, OPPOSITE
+from ..rules import PULL, PUSH
+from ..transport import FaultPolicy, Faults, InProcessTransport, Transport
+from ..world import World
+from .actor import ABORTED, DENIED, MOVED, PULLED, PUSHED, Module, Role
+from .context import Context
+
+TELL = int(Tag.TELL)
+
+
+class Runtime:
+    """Drives module actors over a world owned by an :class:`Authority`."""
+
+    model = "base"
+    latency = 0  # steps from sending to the earliest delivery
+
+    def __init__(
+        self,
+        world: World,
+        roles: Sequence[Role],
+        *,
+        seed: int = 0,
+        faults: Faults | None = None,
+        transport: Transport | None = None,
+        convex_transitions: bool = False,
+        retry_every: int = 1,
+    ) -> None:
+        if len(roles) != world.n:
+            raise ValueError(f"{len(roles)} roles for {world.n} modules")
+        self.world = world
+        self.seed = seed
+        self.authority = Authority(world, convex_transitions=convex_transitions)
+        self.authority.on_move = self._on_move
+        self.authority.on_abort = lambda mid: self._notify(mid, ABORTED)
+        self.modules = [Module(i, r) for i, r in enumerate(roles)]
+        self.faults = faults or Faults()
+        self.policy = FaultPolicy(self.faults, seed) if self.faults.any else None
+        self._lossy = self.policy is not None and self.faults.lossy
+        self._capacity = self.faults.mailbox_capacity
+        self.transport = transport or InProcessTransport()
+        self.transport.bind(self.deliver)
+        self.retry_every = retry_every
+        self.ctx = Context(self)
+        self.t = 0
+        self.role_changes: list[tuple[int, str]] = []
+        self.sent = 0
+        self.delivered = 0
+        self.dropped = 0
+        self.unroutable = 0  # sent on a face that touches nothing
+        self.overflow = 0
+        self.turns = 0
+
+    # -- set-up ---------------------------------------------------------------------------
+    def start(self) -> None:
+        """Give every module its first role hook, then a first turn."""
+        ctx = self.ctx
+        for m in self.modules:
+            ctx._m = m
+            m.role.on_start(ctx)
+        for m in self.modules:
+            self.wake(m)
+
+    async def advance(self) -> list[Move]:
+        """Run one time step; return the moves applied in it, in order."""
+        raise NotImplementedError
+
+    def wake(self, m: Module) -> None:
+        """Give ``m`` a turn as soon as the model allows."""
+        raise NotImplementedError
+
+    def request_move(self, m: Module, face: int, kind: str, b: int | None) -> str | None:
+        raise NotImplementedError
+
+    # -- messages -------------------------------------------------------------------------
+    def endpoint(self, m: Module) -> Endpoint:
+        ep = m.ep
+        if ep is None:
+            m.ep = ep = Endpoint()
+        return ep
+
+    def send(self, m: Module, face: int, env: tuple) -> None:
+        """The physical link: the envelope goes to the module touching ``face``."""
+        self.sent += 1
+        dest = self.world.occ.get(self.world.pos[m.id] + DELTA[face])
+        if dest is None:
+            self.dropped += 1
+            self.unroutable += 1
+            return
+        face_in = OPPOSITE[face]
+        if self._lossy:
+            delays = self.policy.message_delays()  # type: ignore[union-attr]
+            if not delays:
+                self.dropped += 1
+                return
+            for d in delays:
+                self._post(dest, face_in, env, d)
+        else:
+            self._post(dest, face_in, env, 0)
+
+    def _post(self, dest: int, face_in: int, env: tuple, extra: int) -> None:
+        """Hand an envelope to the transport, due ``latency + extra`` steps from now."""
+        self.transport.send(dest, face_in, env, self.t + self.latency + extra)
+
+    def deliver(self, dest: int, face: int, env: tuple) -> None:
+        """Put an envelope in a mailbox (the transport's callback)."""
+        m = self.modules[dest]
+        mail = m.mail
+        if mail is None:
+            m.mail = mail = deque()
+        elif self._capacity and len(mail) >= self._capacity:
+            self.overflow += 1
+            self.dropped += 1
+            return
+        mail.append((face, env))
+        self.delivered += 1
+        self.wake(m)
+
+    # -- turns ----------------------------------------------------------------------------
+    def turn(self, m: Module) -> None:
+        """One turn: position news, every waiting message, the tick, then the
+        questions due for (re)transmission."""
+        policy = self.policy
+        if policy is not None:
+            lost = policy.turn_lost()
+            if lost:
+                self.pause(m, lost)
+                return
+        self.turns += 1
+        ctx = self.ctx
+        ctx._m = m
+        m.keep = False
+        m.ticks += 1
+        if m.moved:
+            how, m.moved = m.moved, 0
+            m.role.on_moved(ctx, how)
+        mail = m.mail
+        if mail:
+            send = ctx.send
+            while mail:
+                face, env = mail.popleft()
+                if env[0] == TELL:
+                    m.role.on_tell(ctx, face, env[1], env[3])
+                else:
+                    dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, send)
+        m.role.on_tick(ctx)
+        ep = m.ep
+        if ep is not None and ep.pending:
+            for face, env in ep.due(m.ticks, self.retry_every):
+                self.send(m, face, env)
+            m.keep = True
+        if m.keep or mail:
+            self.wake_later(m)
+
+    def wake_later(self, m: Module) -> None:
+        """Another turn at the module's next opportunity (not this step)."""
+        self.wake(m)
+
+    def pause(self, m: Module, steps: int) -> None:
+        """``m`` loses its turns for ``steps`` steps (computation delay)."""
+        raise NotImplementedError
+
+    def switch_role(self, m: Module, role: Role) -> None:
+        if m.ep is not None:
+            m.ep.cancel_all()
+        m.role = role
+        self.role_changes.append((m.id, role.name))
+        role.on_start(self.ctx)
+        m.keep = True
+
+    # -- moves ----------------------------------------------------------------------------
+    def _notify(self, mid: int, how: int) -> None:
+        m = self.modules[mid]
+        m.moved = how
+        self.wake(m)
+
+    def _on_move(self, move: Move) -> None:
+        """A move was applied: tell the movers, and wake every module whose face
+        contacts changed (that is what their sensors see)."""
+        self._notify(move.mid, MOVED)
+        if move.partner >= 0:
+            self._notify(move.partner, PUSHED if move.kind == PUSH else PULLED)
+        occ = self.world.occ
+        modules = self.modules
+        wake = self.wake
+        src, dst = move.src, move.dst
+        cells = (src, dst)
+        if move.kind == PULL:
+            cells = (src - (dst - src), dst)
+        elif move.kind == PUSH:
+            cells = (src, dst + (dst - src))
+        for c in cells:
+            for d in DELTA:
+                nb = occ.get(c + d)
+                if nb is not None:
+                    wake(modules[nb])
+
+    # -- figures --------------------------------------------------------------------------
+    def counters(self) -> dict[str, int]:
+        a = self.authority
+        return {
+            "messages_sent": self.sent,
+            "messages_delivered": self.delivered,
+            "messages_dropped": self.dropped,
+            "messages_unroutable": self.unroutable,
+            "mailbox_overflow": self.overflow,
+            "moves_granted": a.granted,
+            "moves_denied": sum(a.denied.values()),
+            "moves_aborted": a.aborted,
+            "turns": self.turns,
+        }

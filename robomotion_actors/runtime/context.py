@@ -1,0 +1,81 @@
+"""The narrow window through which role logic acts on the world.
+
+A role may send on one of its faces, ask a neighbour a question (the protocol
+layer retransmits and correlates), sense its faces, ask whether a move is
+possible, and ask to move.  Nothing else: no positions, no ids of others, no
+world, no clock.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from protocols.messages import Tag
+
+if TYPE_CHECKING:
+    from .actor import Module, Role
+    from .base import Runtime
+
+
+class Context:
+    """Bound by the runtime to the module whose turn it is."""
+
+    __slots__ = ("_rt", "_m")
+
+    def __init__(self, runtime: Runtime) -> None:
+        self._rt = runtime
+        self._m: Module = None  # type: ignore[assignment]
+
+    # -- messages -----------------------------------------------------------------------
+    def send(self, face: int, env: tuple) -> None:
+        """Send an envelope to whichever module touches ``face`` (lost if none)."""
+        self._rt.send(self._m, face, env)
+
+    def tell(self, face: int, kind: int, body: tuple = ()) -> None:
+        """Send a one-way message on ``face``."""
+        self._rt.send(self._m, face, (Tag.TELL, kind, 0, body))
+
+    def ask(self, face: int, kind: int, body: tuple = ()) -> None:
+        """Ask the neighbour on ``face``; repeated until ``on_reply`` or ``cancel``.
+        Asking again on the same ``(face, kind)`` replaces the earlier question."""
+        self._rt.endpoint(self._m).ask(face, kind, body)
+
+    def cancel(self, face: int, kind: int) -> None:
+        """Stop asking ``kind`` on ``face``."""
+        ep = self._m.ep
+        if ep is not None:
+            ep.cancel(face, kind)
+
+    def asking(self, face: int, kind: int) -> bool:
+        """Is question ``kind`` on ``face`` still waiting for its reply?"""
+        ep = self._m.ep
+        return ep is not None and ep.asking(face, kind)
+
+    # -- sensing ------------------------------------------------------------------------
+    def touching(self, face: int) -> bool:
+        """Does a module touch this module's ``face``?"""
+        return self._rt.authority.touching(self._m.id, face)
+
+    def can_move(self, face: int, kind: str = "slide", b: int | None = None) -> bool:
+        """Is this move possible now?"""
+        return self._rt.authority.check(self._m.id, face, kind, b) is None
+
+    # -- acting -------------------------------------------------------------------------
+    def move(self, face: int, kind: str = "slide", b: int | None = None) -> str | None:
+        """Ask the authority to move along ``face``.  ``None`` when granted (or,
+        in the synchronous model, accepted for this round), else the reason.
+        The outcome also reaches ``on_moved`` at the next turn."""
+        return self._rt.request_move(self._m, face, kind, b)
+
+    def become(self, role: Role) -> None:
+        """Switch this module to another role (outstanding questions are dropped)."""
+        self._rt.switch_role(self._m, role)
+
+    def stay_awake(self) -> None:
+        """Ask for another turn even if nothing arrives."""
+        self._m.keep = True
+
+    @property
+    def role(self) -> Role:
+        """The current role of this module."""
+        return self._m.role

@@ -1,0 +1,46 @@
+"""The transport interface: how envelopes travel between modules.
+
+The runtime resolves the physical link (which module touches the sender's face)
+and hands the transport ``(dest, face_in, envelope, due)``; the transport
+delivers it to the destination's mailbox at step ``due`` or later through the
+``deliver`` callback.  A transport for several hosts (Zenoh) batches the
+envelopes per destination host into msgpack frames and sends them on
+``flush()``, once a round.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+Deliver = Callable[[int, int, tuple], None]
+
+
+class Transport(ABC):
+    """Carries envelopes; the fault policy sits in front of it, in the runtime."""
+
+    now: int = 0
+
+    def bind(self, deliver: Deliver) -> None:
+        """Install the callback that puts an envelope in a module's mailbox."""
+        self.deliver = deliver
+
+    @abstractmethod
+    def send(self, dest: int, face_in: int, env: tuple, due: int) -> None:
+        """Carry ``env`` to module ``dest``, arriving on its face ``face_in`` at
+        step ``due`` (at once when ``due <= now``)."""
+
+    @abstractmethod
+    def release(self, now: int) -> None:
+        """Deliver everything due at or before step ``now``."""
+
+    def flush(self) -> None:
+        """End of a round: push out anything batched (nothing to do in-process)."""
+
+    @property
+    @abstractmethod
+    def in_flight(self) -> int:
+        """Envelopes accepted but not yet delivered."""
+
+    def close(self) -> None:
+        """Release resources (network sessions)."""
