@@ -56,7 +56,10 @@ class Role:
 class Module:
     """One actor.  ``mail`` holds ``(face, envelope)`` pairs."""
 
-    __slots__ = ("id", "role", "mail", "ep", "keep", "moved", "rank", "queued", "ticks", "until")
+    __slots__ = (
+        "id", "role", "mail", "ep", "keep", "moved", "sensed", "req", "rank", "queued", "ticks",
+        "until",
+    )
 
     def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
         self.id = mid
@@ -65,6 +68,8 @@ class Module:
         self.ep: Endpoint | None = None
         self.keep = False  # the role asked for another turn
         self.moved = 0  # latest position event, delivered at the next turn
+        self.sensed = 0  # bit f set: the contact on face f changed since the last turn
+        self.req = -1  # the turn (``ticks``) in which it last asked to move
         self.rank = rank  # place in the scheduling order
         self.queued = -1  # the step for which it is queued (-1: not queued)
         self.ticks = 0  # turns taken (the module's own clock)

@@ -64,6 +64,8 @@ class Runtime:
         self.dropped = 0
         self.unroutable = 0  # sent on a face that touches nothing
         self.overflow = 0
+        self.link_broken = 0  # arrived after sender and receiver stopped touching
+        self.stale = 0  # read by nobody: the receiver moved before its turn
         self.turns = 0
 
     # -- set-up ---------------------------------------------------------------------------
@@ -91,7 +93,7 @@ class Runtime:
     def endpoint(self, m: Module) -> Endpoint:
         ep = m.ep
         if ep is None:
-            m.ep = ep = Endpoint()
+            m.ep = ep = Endpoint(m.id)
         return ep
 
     def send(self, m: Module, face: int, env: tuple) -> None:
@@ -109,16 +111,22 @@ class Runtime:
                 self.dropped += 1
                 return
             for d in delays:
-                self._post(dest, face_in, env, d)
+                self._post(m.id, dest, face_in, env, d)
         else:
-            self._post(dest, face_in, env, 0)
+            self._post(m.id, dest, face_in, env, 0)
 
-    def _post(self, dest: int, face_in: int, env: tuple, extra: int) -> None:
+    def _post(self, src: int, dest: int, face_in: int, env: tuple, extra: int) -> None:
         """Hand an envelope to the transport, due ``latency + extra`` steps from now."""
-        self.transport.send(dest, face_in, env, self.t + self.latency + extra)
+        self.transport.send(src, dest, face_in, env, self.t + self.latency + extra)
 
-    def deliver(self, dest: int, face: int, env: tuple) -> None:
-        """Put an envelope in a mailbox (the transport's callback)."""
+    def deliver(self, src: int, dest: int, face: int, env: tuple) -> None:
+        """Put an envelope in a mailbox (the transport's callback), if the sender
+        still touches the receiver through the faces it was sent over."""
+        pos = self.world.pos
+        if pos[src] != pos[dest] + DELTA[face]:
+            self.dropped += 1
+            self.link_broken += 1
+            return
         m = self.modules[dest]
         mail = m.mail
         if mail is None:
@@ -159,6 +167,7 @@ class Runtime:
                 else:
                     dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, send)
         m.role.on_tick(ctx)
+        m.sensed = 0
         ep = m.ep
         if ep is not None and ep.pending:
             for face, env in ep.due(m.ticks, self.retry_every):
@@ -187,6 +196,13 @@ class Runtime:
     def _notify(self, mid: int, how: int) -> None:
         m = self.modules[mid]
         m.moved = how
+        if how <= PULLED:
+            # Every face link of a module that moved broke: what it had received
+            # there but not read yet was meant for the place it left.
+            m.sensed = 0x3F
+            if m.mail:
+                self.stale += len(m.mail)
+                m.mail.clear()
         self.wake(m)
 
     def _on_move(self, move: Move) -> None:
@@ -199,16 +215,19 @@ class Runtime:
         modules = self.modules
         wake = self.wake
         src, dst = move.src, move.dst
-        cells = (src, dst)
         if move.kind == PULL:
-            cells = (src - (dst - src), dst)
+            cells: tuple[int, ...] = (src - (dst - src), src, dst)
         elif move.kind == PUSH:
-            cells = (src, dst + (dst - src))
+            cells = (src, dst, dst + (dst - src))
+        else:
+            cells = (src, dst)
         for c in cells:
-            for d in DELTA:
-                nb = occ.get(c + d)
+            for f in range(6):
+                nb = occ.get(c + DELTA[f])
                 if nb is not None:
-                    wake(modules[nb])
+                    nm = modules[nb]
+                    nm.sensed |= 1 << OPPOSITE[f]
+                    wake(nm)
 
     # -- figures --------------------------------------------------------------------------
     def counters(self) -> dict[str, int]:
@@ -218,6 +237,8 @@ class Runtime:
             "messages_delivered": self.delivered,
             "messages_dropped": self.dropped,
             "messages_unroutable": self.unroutable,
+            "messages_link_broken": self.link_broken,
+            "messages_stale": self.stale,
             "mailbox_overflow": self.overflow,
             "moves_granted": a.granted,
             "moves_denied": sum(a.denied.values()),

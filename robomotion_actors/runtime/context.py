@@ -56,16 +56,32 @@ class Context:
         """Does a module touch this module's ``face``?"""
         return self._rt.authority.touching(self._m.id, face)
 
+    def contact_changed(self, face: int) -> bool:
+        """Did the contact on ``face`` change (a module came, left or was replaced)
+        since this module's previous turn?"""
+        return bool(self._m.sensed >> face & 1)
+
     def can_move(self, face: int, kind: str = "slide", b: int | None = None) -> bool:
         """Is this move possible now?"""
         return self._rt.authority.check(self._m.id, face, kind, b) is None
+
+    def why_not(self, face: int, kind: str = "slide", b: int | None = None) -> str | None:
+        """Why this move is impossible now (``None`` if it is possible)."""
+        return self._rt.authority.check(self._m.id, face, kind, b)
+
+    @property
+    def requested(self) -> bool:
+        """Has this module already asked to move in this turn?"""
+        return self._m.req == self._m.ticks
 
     # -- acting -------------------------------------------------------------------------
     def move(self, face: int, kind: str = "slide", b: int | None = None) -> str | None:
         """Ask the authority to move along ``face``.  ``None`` when granted (or,
         in the synchronous model, accepted for this round), else the reason.
         The outcome also reaches ``on_moved`` at the next turn."""
-        return self._rt.request_move(self._m, face, kind, b)
+        m = self._m
+        m.req = m.ticks
+        return self._rt.request_move(m, face, kind, b)
 
     def become(self, role: Role) -> None:
         """Switch this module to another role (outstanding questions are dropped)."""

@@ -1,0 +1,116 @@
+"""The FREE role (paper, Algorithms 2 and 4): follow the most recent order.
+
+A free module remembers one order and the frame it came with.  It executes the
+order when the move is possible; when the way is blocked by a module it sleeps
+until a contact on its faces changes, otherwise it tries again next turn.
+"""
+
+from __future__ import annotations
+
+from ..lattice import OPPOSITE
+from ..rules import NOTHING_TO_PULL, OCCUPIED, PULL, PUSH, SLIDE
+from ..runtime.actor import MOVED, PULLED, PUSHED, Role
+from . import orders as o
+
+
+class Free(Role):
+    __slots__ = ("order", "fwd", "side", "up", "face")
+    name = "free"
+
+    def __init__(self, order: int = o.NONE, fwd: int = 0, side: int = 2, up: int = 4, face: int = 0):
+        self.order = order
+        self.fwd = fwd
+        self.side = side
+        self.up = up
+        self.face = face
+
+    # -- messages -----------------------------------------------------------------------
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.MOVE_DIRECTION:
+            self.order, self.fwd, self.side, self.up, self.face = body
+            ctx.stay_awake()
+            return ()
+        if kind == o.PUSH_REQUEST:
+            # The module on ``face`` asks to be pushed away along ``face``.
+            if ctx.requested or not ctx.can_move(face, PUSH):
+                return None
+            ctx.move(face, PUSH)
+            return ()
+        if kind == o.INIT_LMAIN:
+            from .lmain import LMain
+
+            fwd, side, up, neighbours = body
+            if OPPOSITE[face] != fwd:
+                return None
+            ctx.become(LMain(fwd, side, up, o.ALT_FRONT, o.initial_flags(neighbours)))
+            return ()
+        if kind == o.INIT_LCHILD:
+            from .lchild import make_lchild
+
+            ctx.become(make_lchild(body))
+            return ()
+        if kind == o.BACK_CLEAR:
+            return (0 if ctx.touching(OPPOSITE[body[0]]) else 1,)
+        return None
+
+    def on_moved(self, ctx, how):
+        code = self.order
+        if how == MOVED:
+            self.order = o.ENTER if code == o.GOTO_ENTER else o.NONE
+        elif how == PUSHED:
+            if code == o.PUSH_ME:
+                ctx.cancel(OPPOSITE[self.fwd], o.PUSH_REQUEST)
+                self.order = o.AHEAD
+            else:
+                self.order = o.NONE
+        elif how == PULLED:
+            self.order = o.NONE
+        else:  # denied or aborted: try again
+            ctx.stay_awake()
+
+    # -- acting -------------------------------------------------------------------------
+    def on_tick(self, ctx):
+        code = self.order
+        if code == o.NONE or ctx.requested:
+            return
+        fwd = self.fwd
+        if code == o.FORWARD:
+            for c in (OPPOSITE[self.up], OPPOSITE[self.side]):  # empty L-child places
+                if not ctx.touching(c) and ctx.can_move(c):
+                    self._go(ctx, c)
+                    return
+            self._go(ctx, fwd)
+        elif code == o.PUSH_ME:
+            behind = OPPOSITE[fwd]
+            if ctx.touching(behind) and not ctx.touching(fwd):
+                if not ctx.asking(behind, o.PUSH_REQUEST):
+                    ctx.ask(behind, o.PUSH_REQUEST)
+            else:
+                ctx.cancel(behind, o.PUSH_REQUEST)
+        elif code == o.AHEAD:
+            a, b = OPPOSITE[self.side], OPPOSITE[self.up]
+            if ctx.can_move(a):
+                self._go(ctx, a)
+            else:
+                self._go(ctx, b)
+        elif code == o.WAIT_PULL:
+            if ctx.touching(OPPOSITE[fwd]):
+                self._go(ctx, fwd, PULL)
+        elif code == o.FORWARD_PULL:
+            if ctx.touching(OPPOSITE[fwd]):
+                self._go(ctx, fwd, PULL)
+            else:
+                self._go(ctx, fwd)
+        elif code == o.GOTO or code == o.GOTO_ENTER:
+            self._go(ctx, self.face)
+        elif code == o.ENTER:
+            self._go(ctx, fwd)
+
+    def _go(self, ctx, face: int, kind: str = SLIDE) -> None:
+        why = ctx.why_not(face, kind)
+        if why is None:
+            ctx.move(face, kind)
+            ctx.stay_awake()
+        elif why is not OCCUPIED and why is not NOTHING_TO_PULL:
+            # A contact change will not tell me when this becomes possible: look again.
+            ctx.stay_awake()

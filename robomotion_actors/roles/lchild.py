@@ -1,0 +1,196 @@
+"""The L-CHILD role (paper, Algorithm 6).
+
+L-child-1 stands above its L-main; L-child-2 beside it.  Both answer their
+L-main's READY-TO-DIS checks, relay DIS-READY and ASM-READY between L-groups
+(L-child-1 vertically, L-child-2 sideways), and direct the free modules behind
+a backend L-group or ahead of a true-frontend one.  L-child-1 also gives the
+orders to the free module in the path space.
+"""
+
+from __future__ import annotations
+
+from ..lattice import OPPOSITE
+from ..runtime.actor import Role
+from . import orders as o
+
+
+class LChild(Role):
+    __slots__ = ("status", "fwd", "side", "up", "p_clear", "dirty")
+    name = "lchild"
+    child = 0
+
+    def __init__(self, status: int, fwd: int, side: int, up: int) -> None:
+        self.status = status
+        self.fwd = fwd
+        self.side = side
+        self.up = up
+        self.p_clear = -1  # the path-space module's last answer to BACK-CLEAR (-1: none)
+        self.dirty = True  # the status changed: give every order again
+
+    # Faces, in the L-group's frame (subclasses fix them).
+    def to_main(self) -> int: ...
+    def to_path(self) -> int: ...
+    def outward(self) -> int: ...
+
+    def on_start(self, ctx) -> None:
+        self.dirty = True
+        ctx.stay_awake()
+
+    # -- messages -----------------------------------------------------------------------
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.INIT_LCHILD and face == self.to_main():
+            _, status, fwd, side, up = body
+            if status != self.status or fwd != self.fwd:
+                self.status, self.fwd, self.side, self.up = status, fwd, side, up
+                self.dirty = True
+                ctx.stay_awake()
+            return ()
+        if kind == o.DIS_READY or kind == o.ASM_READY:
+            inner, outer = self.to_main(), self.outward()
+            if face == inner:
+                ctx.ask(outer, kind, body)
+            elif face == outer:
+                ctx.ask(inner, kind, body)
+            else:
+                return None
+            return ()
+        if kind == o.READY_TO_DIS and face == self.to_main():
+            return self.ready_to_dis(ctx)
+        if kind == o.MOVE_DIRECTION:
+            if face == self.fwd:
+                # A backend L-group ahead frees this module: only once this
+                # L-group has found the spaces behind it clear.
+                if self.status != o.BACKEND_CLEAR:
+                    return None
+                from .free import Free
+
+                ctx.become(Free(*body))
+                return ()
+            return ()  # an order meant for a free module that this one no longer is
+        return None
+
+    def on_reply(self, ctx, face, kind, body):
+        if kind == o.BACK_CLEAR:
+            self.p_clear = body[0]
+
+    def ready_to_dis(self, ctx) -> tuple | None:
+        return (0 if ctx.touching(OPPOSITE[self.fwd]) else 1,)
+
+    # -- directing free modules -----------------------------------------------------------
+    def on_tick(self, ctx):
+        status = self.status
+        dirty = self.dirty
+        self.dirty = False
+        fwd, side, up = self.fwd, self.side, self.up
+        behind = OPPOSITE[fwd]
+        if status == o.BACKEND or status == o.BACKEND_CLEAR:
+            direct(ctx, behind, self.behind_order(), dirty)
+        else:
+            direct(ctx, behind, None, dirty)
+        if status == o.TRUE_FRONT:
+            direct(ctx, fwd, self.ahead_order(), dirty)
+        else:
+            direct(ctx, fwd, None, dirty)
+        self.path_orders(ctx, dirty)
+
+    def behind_order(self) -> tuple: ...
+    def ahead_order(self) -> tuple: ...
+
+    def path_orders(self, ctx, dirty: bool) -> None:
+        """Orders for the path space (L-child-1 only)."""
+
+
+def direct(ctx, face: int, body: tuple | None, dirty: bool) -> None:
+    """Keep ``body`` as the order of whichever module is on ``face``: ask it when a
+    module arrives there or the order changes; stop when there is none."""
+    if body is None or not ctx.touching(face):
+        ctx.cancel(face, o.MOVE_DIRECTION)
+    elif dirty or ctx.contact_changed(face):
+        ctx.ask(face, o.MOVE_DIRECTION, body)
+
+
+class LChild1(LChild):
+    """Above the L-main; directs the path space; relays vertically."""
+
+    __slots__ = ()
+    name = "lchild1"
+    child = o.LCHILD1
+
+    def to_main(self) -> int:
+        return OPPOSITE[self.up]
+
+    def to_path(self) -> int:
+        return self.side
+
+    def outward(self) -> int:
+        return self.up
+
+    def behind_order(self) -> tuple:
+        # Behind L-child-1: go behind the path space, then into the tunnel.
+        return o.order(o.GOTO_ENTER, self.fwd, self.side, self.up, self.side)
+
+    def ahead_order(self) -> tuple:
+        # Ahead of L-child-1: go ahead of the L-main (down).
+        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.up])
+
+    def path_orders(self, ctx, dirty: bool) -> None:
+        status = self.status
+        if status == o.MIDDLE:
+            code = o.FORWARD
+        elif status == o.TRUE_FRONT:
+            code = o.PUSH_ME
+        elif status == o.BACKEND:
+            code = o.WAIT_PULL
+        elif status == o.BACKEND_CLEAR:
+            code = o.FORWARD_PULL
+        else:  # an alt-frontend moves no free module
+            code = o.NONE
+        body = o.order(code, self.fwd, self.side, self.up) if code != o.NONE else None
+        direct(ctx, self.side, body, dirty)
+
+    def ready_to_dis(self, ctx) -> tuple | None:
+        """Clear behind this module, and behind the path space (checked last,
+        through the module in the path space, which must be there)."""
+        behind = OPPOSITE[self.fwd]
+        path = self.side
+        if ctx.touching(behind) or not ctx.touching(path):
+            self.p_clear = -1
+            return (0,)
+        if self.p_clear < 0:
+            if not ctx.asking(path, o.BACK_CLEAR):
+                ctx.ask(path, o.BACK_CLEAR, (self.fwd,))
+            return None
+        answer, self.p_clear = self.p_clear, -1
+        return (answer,)
+
+
+class LChild2(LChild):
+    """Beside the L-main; relays sideways."""
+
+    __slots__ = ()
+    name = "lchild2"
+    child = o.LCHILD2
+
+    def to_main(self) -> int:
+        return OPPOSITE[self.side]
+
+    def to_path(self) -> int:
+        return self.up
+
+    def outward(self) -> int:
+        return self.side
+
+    def behind_order(self) -> tuple:
+        # Behind L-child-2: go behind the L-main.
+        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.side])
+
+    def ahead_order(self) -> tuple:
+        # Ahead of L-child-2: go ahead of the L-main.
+        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.side])
+
+
+def make_lchild(body: tuple) -> LChild:
+    """The L-child an INIT-LCHILD body describes."""
+    child, status, fwd, side, up = body
+    cls = LChild1 if child == o.LCHILD1 else LChild2
+    return cls(status, fwd, side, up)

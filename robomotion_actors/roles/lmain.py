@@ -1,0 +1,206 @@
+"""The L-MAIN role (paper, Algorithms 3 and 5).
+
+The L-main owns its L-group's status and decisions:
+
+* at the front: an alt-frontend completes its L-children, then takes the
+  true-frontend status from the L-group behind it (STOP-BEING-FRONTEND /
+  BECOME-TRUE-FRONTEND); a true-frontend starts a new L-group ahead
+  (INIT-LMAIN) once the L-group below the new place is complete (or it stands on
+  the ground) and the one to its left is (assembly goes bottom-up and sideways),
+  and tells the L-groups above and to its right when its own new L-group ahead
+  is complete (ASM-READY);
+* at the back: once the L-group above and the one to its right have started to
+  disassemble (DIS-READY), it checks the spaces behind L-child-2, itself and
+  L-child-1 (and the path space) in that order, tells the L-groups below and to
+  its left (DIS-READY), and hands its backend status to the L-group ahead
+  (BECOME-BACKEND), whose reply turns it free;
+* it re-initialises both L-children (INIT-LCHILD) whenever its status changes.
+"""
+
+from __future__ import annotations
+
+from ..lattice import OPPOSITE
+from ..runtime.actor import Role
+from . import orders as o
+from .lchild import direct
+
+# Phases of a backend L-main.
+B_WAIT, B_CHECK_CHILD2, B_CHECK_SELF, B_CHECK_CHILD1, B_TELL, B_HANDOVER = range(1, 7)
+# Phases of a true-frontend L-main.
+F_READY, F_ASKED = 1, 2
+
+V_ACK, H_ACK = 1, 2
+
+
+class LMain(Role):
+    __slots__ = ("fwd", "side", "up", "status", "flags", "acks", "phase", "dirty")
+    name = "lmain"
+
+    def __init__(
+        self, fwd: int, side: int, up: int, status: int, flags: int, initialized: bool = False
+    ) -> None:
+        self.fwd = fwd
+        self.side = side
+        self.up = up
+        self.status = status
+        self.flags = flags
+        self.acks = V_ACK | H_ACK if initialized else 0
+        self.phase = B_WAIT if status == o.BACKEND else 0
+        self.dirty = True
+
+    # -- the L-children -----------------------------------------------------------------
+    def _init_children(self, ctx) -> None:
+        self.acks = 0
+        frame = (self.status, self.fwd, self.side, self.up)
+        ctx.ask(self.up, o.INIT_LCHILD, (o.LCHILD1, *frame))
+        ctx.ask(self.side, o.INIT_LCHILD, (o.LCHILD2, *frame))
+
+    def _set_status(self, ctx, status: int) -> None:
+        self.status = status
+        self.phase = B_WAIT if status == o.BACKEND else 0
+        self.dirty = True
+        self._init_children(ctx)
+        ctx.stay_awake()
+
+    def on_start(self, ctx) -> None:
+        if self.acks != V_ACK | H_ACK:
+            self._init_children(ctx)
+        ctx.stay_awake()
+
+    # -- messages -----------------------------------------------------------------------
+    def on_question(self, ctx, face, kind, body):
+        up, side, fwd = self.up, self.side, self.fwd
+        if kind == o.DIS_READY:
+            if face == up:
+                self.flags |= o.DIS_UP
+            elif face == side:
+                self.flags |= o.DIS_SIDE
+            else:
+                return None
+            ctx.stay_awake()
+            return ()
+        if kind == o.ASM_READY:
+            if face == OPPOSITE[up]:
+                self.flags |= o.ASM_BELOW
+            elif face == OPPOSITE[side]:
+                self.flags |= o.ASM_LEFT
+            else:
+                return None
+            ctx.stay_awake()
+            return ()
+        if kind == o.STOP_BEING_FRONTEND and face == fwd:
+            if self.status == o.TRUE_FRONT:
+                self._set_status(ctx, o.MIDDLE)
+                # The L-group ahead is complete: the ones above and to the right
+                # may now build ahead of themselves.
+                if self.flags & o.HAS_ABOVE:
+                    ctx.ask(up, o.ASM_READY)
+                if self.flags & o.HAS_RIGHT:
+                    ctx.ask(side, o.ASM_READY)
+            return ()
+        if kind == o.BECOME_BACKEND and face == OPPOSITE[fwd]:
+            if self.status == o.MIDDLE:
+                self._set_status(ctx, o.BACKEND)
+                return ()
+            if self.status == o.BACKEND or self.status == o.BACKEND_CLEAR:
+                return ()
+            return None  # a frontend cannot take the backend status
+        if kind == o.MOVE_DIRECTION and face == fwd:
+            # The new backend ahead directs this module: it accepted the handover.
+            if self.phase == B_HANDOVER:
+                from .free import Free
+
+                ctx.become(Free(*body))
+                return ()
+            return None
+        return None
+
+    def on_reply(self, ctx, face, kind, body):
+        if kind == o.INIT_LCHILD:
+            self.acks |= V_ACK if face == self.up else H_ACK
+        elif kind == o.STOP_BEING_FRONTEND:
+            # BECOME-TRUE-FRONTEND: the L-group behind gave up its frontend status.
+            if self.status == o.ALT_FRONT:
+                self._set_status(ctx, o.TRUE_FRONT)
+        elif kind == o.INIT_LMAIN:
+            pass  # the new L-main ahead will take the frontend status from us
+        elif kind == o.READY_TO_DIS:
+            ok = body[0] == 1
+            if self.phase == B_CHECK_CHILD2 and face == self.side and ok:
+                self.phase = B_CHECK_SELF
+            elif self.phase == B_CHECK_CHILD1 and face == self.up and ok:
+                self.phase = B_TELL
+                self._tell_disassembly(ctx)
+        elif kind == o.BECOME_BACKEND:
+            # BECOME-FREE: the L-group ahead is the backend now.
+            from .free import Free
+
+            ctx.become(Free())
+            return
+        ctx.stay_awake()
+
+    def _tell_disassembly(self, ctx) -> None:
+        """The spaces behind are clear: the L-children learn it, and the L-groups
+        below and to the left may start their own disassembly."""
+        self.status = o.BACKEND_CLEAR
+        self._init_children(ctx)
+        if self.flags & o.HAS_BELOW:
+            ctx.ask(OPPOSITE[self.up], o.DIS_READY)
+        if self.flags & o.HAS_LEFT:
+            ctx.ask(OPPOSITE[self.side], o.DIS_READY)
+
+    # -- decisions ----------------------------------------------------------------------
+    def on_tick(self, ctx):
+        status = self.status
+        if status == o.MIDDLE:
+            return
+        dirty = self.dirty
+        self.dirty = False
+        complete = self.acks == V_ACK | H_ACK
+        flags = self.flags
+        if status == o.TRUE_FRONT:
+            if (
+                self.phase == 0
+                and complete
+                and flags & o.ASM_BELOW
+                and flags & o.ASM_LEFT
+                and ctx.touching(self.fwd)
+            ):
+                ctx.ask(
+                    self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, flags & o.NEIGHBOURS)
+                )
+                self.phase = F_ASKED
+        elif status == o.ALT_FRONT:
+            behind = OPPOSITE[self.fwd]
+            if complete and not ctx.asking(behind, o.STOP_BEING_FRONTEND):
+                ctx.ask(behind, o.STOP_BEING_FRONTEND)
+        else:
+            self._backend(ctx, complete, dirty)
+
+    def _backend(self, ctx, complete: bool, dirty: bool) -> None:
+        behind = OPPOSITE[self.fwd]
+        phase = self.phase
+        # Modules behind the L-main go behind L-child-1 (up).
+        goto_up = o.order(o.GOTO, self.fwd, self.side, self.up, self.up)
+        direct(ctx, behind, goto_up if self.status == o.BACKEND else None, dirty)
+        if phase == B_WAIT:
+            if complete and self.flags & o.DIS_UP and self.flags & o.DIS_SIDE:
+                self.phase = phase = B_CHECK_CHILD2
+        if phase == B_CHECK_CHILD2:
+            if not ctx.asking(self.side, o.READY_TO_DIS):
+                ctx.ask(self.side, o.READY_TO_DIS)
+        elif phase == B_CHECK_SELF:
+            if not ctx.touching(behind):
+                self.phase = phase = B_CHECK_CHILD1
+        if phase == B_CHECK_CHILD1:
+            if not ctx.asking(self.up, o.READY_TO_DIS):
+                ctx.ask(self.up, o.READY_TO_DIS)
+        elif phase == B_TELL:
+            below, left = OPPOSITE[self.up], OPPOSITE[self.side]
+            if (
+                complete
+                and not ctx.asking(below, o.DIS_READY)
+                and not ctx.asking(left, o.DIS_READY)
+            ):
+                ctx.ask(self.fwd, o.BECOME_BACKEND)
+                self.phase = B_HANDOVER

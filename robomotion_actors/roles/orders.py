@@ -1,0 +1,79 @@
+"""The vocabulary the Robomotion roles share: L-group statuses, the orders an
+L-group module gives a free module, and the geometry of an L-group in its frame.
+
+An L-group's frame is three faces: ``fwd`` (the movement direction), ``side``
+(from the L-main to its horizontal L-child) and ``up``.  In the cross-section of
+the tunnel, the L-main is at the corner, L-child-1 above it (``up``), L-child-2
+beside it (``side``), and the path space diagonal to the L-main, beside both
+L-children.  Behind a backend L-group, the modules are routed behind L-child-2,
+then behind the L-main, then behind L-child-1, then behind the path space, from
+where they enter the tunnel (paper, Algorithm 5 and Proposition 4).
+"""
+
+from __future__ import annotations
+
+from protocols.messages import Kind
+
+from ..lattice import OPPOSITE
+
+# What an L-group knows of its place in the tunnel (sent to the L-children).
+MIDDLE, ALT_FRONT, TRUE_FRONT, BACKEND, BACKEND_CLEAR = range(5)
+STATUS_NAMES = ("middle", "alt-frontend", "true-frontend", "backend", "backend-clear")
+
+# Orders for free modules (the first int of a MOVE-DIRECTION body).
+NONE = 0
+FORWARD = 1  # middle of a tunnel: fill an empty L-child place if any, else move forward
+PUSH_ME = 2  # path space of the true-frontend: ask the module behind to push, then AHEAD
+AHEAD = 3  # just pushed out of the front: move in front of an L-child
+WAIT_PULL = 4  # path space of a backend: wait for a module behind, then pull it forward
+FORWARD_PULL = 5  # path space of a cleared backend: move forward, pulling any module behind
+GOTO = 6  # one step along the given face
+GOTO_ENTER = 7  # one step along the given face, then ENTER
+ENTER = 8  # behind the path space: slide into the tunnel (or be pulled in)
+ORDER_NAMES = (
+    "none", "forward", "push-me", "ahead", "wait-pull", "forward-pull", "goto", "goto-enter",
+    "enter",
+)
+
+# L-child kinds (INIT-LCHILD bodies).
+LCHILD1, LCHILD2 = 1, 2
+
+# L-main flags: neighbours that exist, and what they have told it.
+HAS_ABOVE, HAS_BELOW, HAS_LEFT, HAS_RIGHT = 1, 2, 4, 8
+DIS_UP, DIS_SIDE, ASM_BELOW, ASM_LEFT = 16, 32, 64, 128
+NEIGHBOURS = HAS_ABOVE | HAS_BELOW | HAS_LEFT | HAS_RIGHT
+
+MOVE_DIRECTION = int(Kind.MOVE_DIRECTION)
+PUSH_REQUEST = int(Kind.PUSH_ME)
+INIT_LMAIN = int(Kind.INIT_LMAIN)
+INIT_LCHILD = int(Kind.INIT_LCHILD)
+STOP_BEING_FRONTEND = int(Kind.STOP_BEING_FRONTEND)
+BECOME_BACKEND = int(Kind.BECOME_BACKEND)
+READY_TO_DIS = int(Kind.READY_TO_DIS)
+DIS_READY = int(Kind.DIS_READY)
+ASM_READY = int(Kind.ASM_READY)
+BACK_CLEAR = int(Kind.BACK_CLEAR)
+
+
+def initial_flags(neighbours: int) -> int:
+    """The readiness flags an L-group starts with: a check against a neighbour
+    that does not exist is already satisfied."""
+    flags = neighbours & NEIGHBOURS
+    if not flags & HAS_ABOVE:
+        flags |= DIS_UP
+    if not flags & HAS_RIGHT:
+        flags |= DIS_SIDE
+    if not flags & HAS_BELOW:
+        flags |= ASM_BELOW
+    if not flags & HAS_LEFT:
+        flags |= ASM_LEFT
+    return flags
+
+
+def order(code: int, fwd: int, side: int, up: int, face: int = 0) -> tuple[int, ...]:
+    """A MOVE-DIRECTION body."""
+    return (code, fwd, side, up, face)
+
+
+def back(fwd: int) -> int:
+    return OPPOSITE[fwd]
