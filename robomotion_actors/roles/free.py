@@ -31,8 +31,10 @@ class Free(Role):
             ctx.stay_awake()
             return ()
         if kind == o.PUSH_REQUEST:
-            # The module on ``face`` asks to be pushed away along ``face``.
-            if ctx.requested or not ctx.can_move(face, PUSH):
+            # The module on ``face`` asks to be pushed away along ``face``.  Only a
+            # module on its way forward through the tunnel pushes: one that has
+            # just pushed (and so has no order yet) must not push twice.
+            if self.order != o.FORWARD or ctx.requested or not ctx.can_move(face, PUSH):
                 return None
             ctx.move(face, PUSH)
             return ()
