@@ -25,9 +25,10 @@ from . import orders as o
 from .lchild import direct
 
 # Phases of a backend L-main.
-B_WAIT, B_CHECK_CHILD2, B_CHECK_SELF, B_CHECK_CHILD1, B_TELL, B_HANDOVER = range(1, 7)
-# Phases of a true-frontend L-main.
-F_READY, F_ASKED = 1, 2
+B_WAIT, B_CHECK_CHILD2, B_CHECK_SELF, B_CHECK_CHILD1, B_CLEAR, B_TELL, B_HANDOVER = range(1, 8)
+# Phases of a frontend L-main.
+F_ASKED = 1  # true-frontend: asked the module ahead to become an L-main
+F_TOLD = 1  # alt-frontend: told the L-groups above and to the right that it is complete
 
 V_ACK, H_ACK = 1, 2
 
@@ -91,12 +92,6 @@ class LMain(Role):
         if kind == o.STOP_BEING_FRONTEND and face == fwd:
             if self.status == o.TRUE_FRONT:
                 self._set_status(ctx, o.MIDDLE)
-                # The L-group ahead is complete: the ones above and to the right
-                # may now build ahead of themselves.
-                if self.flags & o.HAS_ABOVE:
-                    ctx.ask(up, o.ASM_READY)
-                if self.flags & o.HAS_RIGHT:
-                    ctx.ask(side, o.ASM_READY)
             return ()
         if kind == o.BECOME_BACKEND and face == OPPOSITE[fwd]:
             if self.status == o.MIDDLE:
@@ -129,8 +124,7 @@ class LMain(Role):
             if self.phase == B_CHECK_CHILD2 and face == self.side and ok:
                 self.phase = B_CHECK_SELF
             elif self.phase == B_CHECK_CHILD1 and face == self.up and ok:
-                self.phase = B_TELL
-                self._tell_disassembly(ctx)
+                self.phase = B_CLEAR
         elif kind == o.BECOME_BACKEND:
             # BECOME-FREE: the L-group ahead is the backend now.
             from .free import Free
@@ -159,20 +153,30 @@ class LMain(Role):
         complete = self.acks == V_ACK | H_ACK
         flags = self.flags
         if status == o.TRUE_FRONT:
-            if (
-                self.phase == 0
-                and complete
-                and flags & o.ASM_BELOW
-                and flags & o.ASM_LEFT
-                and ctx.touching(self.fwd)
-            ):
+            # Start a new L-group ahead as soon as a module stands there; the new
+            # one will wait for its own supports before it takes the front.
+            if self.phase == 0 and complete and ctx.touching(self.fwd):
                 ctx.ask(
                     self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, flags & o.NEIGHBOURS)
                 )
                 self.phase = F_ASKED
         elif status == o.ALT_FRONT:
+            if not complete:
+                return
+            if self.phase == 0:
+                # Complete: the L-groups above and to the right may take the front
+                # once they are complete too (assembly goes bottom-up and sideways).
+                if flags & o.HAS_ABOVE:
+                    ctx.ask(self.up, o.ASM_READY)
+                if flags & o.HAS_RIGHT:
+                    ctx.ask(self.side, o.ASM_READY)
+                self.phase = F_TOLD
             behind = OPPOSITE[self.fwd]
-            if complete and not ctx.asking(behind, o.STOP_BEING_FRONTEND):
+            if (
+                flags & o.ASM_BELOW
+                and flags & o.ASM_LEFT
+                and not ctx.asking(behind, o.STOP_BEING_FRONTEND)
+            ):
                 ctx.ask(behind, o.STOP_BEING_FRONTEND)
         else:
             self._backend(ctx, complete, dirty)
@@ -184,7 +188,7 @@ class LMain(Role):
         goto_up = o.order(o.GOTO, self.fwd, self.side, self.up, self.up)
         direct(ctx, behind, goto_up if self.status == o.BACKEND else None, dirty)
         if phase == B_WAIT:
-            if complete and self.flags & o.DIS_UP and self.flags & o.DIS_SIDE:
+            if complete:
                 self.phase = phase = B_CHECK_CHILD2
         if phase == B_CHECK_CHILD2:
             if not ctx.asking(self.side, o.READY_TO_DIS):
@@ -195,6 +199,12 @@ class LMain(Role):
         if phase == B_CHECK_CHILD1:
             if not ctx.asking(self.up, o.READY_TO_DIS):
                 ctx.ask(self.up, o.READY_TO_DIS)
+        elif phase == B_CLEAR:
+            # Clear behind: disassemble once the L-groups above and to the right
+            # have started (disassembly goes top-down and sideways).
+            if self.flags & o.DIS_UP and self.flags & o.DIS_SIDE:
+                self.phase = phase = B_TELL
+                self._tell_disassembly(ctx)
         elif phase == B_TELL:
             below, left = OPPOSITE[self.up], OPPOSITE[self.side]
             if (
