@@ -47,12 +47,13 @@ class Relay(Role):
 class Flood(Role):
     """A module of the distance flood; ``dist`` is its best known hop distance."""
 
-    __slots__ = ("dist", "source")
+    __slots__ = ("dist", "source", "updates")
     name = "flood"
 
     def __init__(self, source: bool = False) -> None:
         self.source = source
         self.dist = UNKNOWN
+        self.updates = 0  # how many times ``dist`` improved (1 in a flood with no correction)
 
     def on_start(self, ctx) -> None:
         if self.source:
@@ -65,6 +66,7 @@ class Flood(Role):
         d = body[0] + 1
         if d < self.dist:
             self.dist = d
+            self.updates += 1
             msg = (d,)
             for f in range(6):
                 if f != face and ctx.touching(f):

@@ -207,6 +207,11 @@ class LMain(Role):
                 self._tell_disassembly(ctx)
         elif phase == B_TELL:
             below, left = OPPOSITE[self.up], OPPOSITE[self.side]
+            # A relay that is gone has delivered: its L-group only breaks up after
+            # it heard DIS-READY (the reply may have been lost on the way).
+            for face in (below, left):
+                if not ctx.touching(face):
+                    ctx.cancel(face, o.DIS_READY)
             if (
                 complete
                 and not ctx.asking(below, o.DIS_READY)

@@ -203,6 +203,8 @@ class Runtime:
             if m.mail:
                 self.stale += len(m.mail)
                 m.mail.clear()
+            if m.ep is not None:
+                m.ep.forget()  # its neighbours are new: their questions start afresh
         self.wake(m)
 
     def _on_move(self, move: Move) -> None:
@@ -226,7 +228,10 @@ class Runtime:
                 nb = occ.get(c + DELTA[f])
                 if nb is not None:
                     nm = modules[nb]
-                    nm.sensed |= 1 << OPPOSITE[f]
+                    face = OPPOSITE[f]
+                    nm.sensed |= 1 << face
+                    if nm.ep is not None:
+                        nm.ep.forget(face)  # another neighbour there now
                     wake(nm)
 
     # -- figures --------------------------------------------------------------------------

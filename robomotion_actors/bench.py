@@ -1,0 +1,407 @@
+"""Benchmarks: plain functions that run one workload and return its figures.
+
+Each returns a flat-ish ``dict`` of JSON-ready values; the ``robomotion bench``
+commands print them.  Nothing here asserts a timing: figures are reported, and
+the tests call these functions at tiny sizes only to check their keys and the
+correctness checks they carry (the flood's distances).
+
+- :func:`runtime_bench`: message throughput of the runtime, tokens relayed
+  round a ring of idle actors; and the memory of an idle actor.
+- :func:`flood_bench`: VisibleSim's ``distanceSC`` workload, a distance flood
+  from a corner of a solid cube, in the asynchronous model in virtual time.
+- :func:`authority_bench`: granted moves per second of the lattice authority,
+  and the invariant monitors' cost per step at two robot sizes.
+- :func:`cube_bench`: the Robomotion cube locomotion test through
+  :class:`~robomotion_actors.sim.Simulation`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import heapq
+import statistics
+import time
+import tracemalloc
+from typing import Any
+
+from .authority import Authority
+from .builders import cube
+from .lattice import OPPOSITE, PX, PY, face_between, pack, unpack
+from .monitors import InvariantMonitor
+from .random_streams import stream
+from .roles.bench_roles import Flood, Relay
+from .runtime import AsynchronousRuntime, SerialRuntime, SynchronousRuntime
+from .runtime.asynchronous import TURN
+from .sim import Simulation, peak_rss_bytes
+from .world import World
+
+RING_MODELS = {"serial": SerialRuntime, "synchronous": SynchronousRuntime}
+
+
+# -- runtime: tokens round a ring ---------------------------------------------------------
+def ring(n: int) -> tuple[list[tuple[int, int, int]], list[int]]:
+    """The cells of a closed ring of ``n`` modules (the border of a rectangle on
+    the ground) in ring order, and for each the face towards the next one.
+    ``n`` must be even (a lattice cycle is) and at least 4."""
+    if n < 4 or n % 2:
+        raise ValueError(f"a ring needs an even number of modules >= 4, got {n}")
+    w = n // 4 + 1  # cells along x; the border of a w x h rectangle has 2(w + h) - 4 cells
+    h = n // 2 + 2 - w
+    cells = [(x, 0, 0) for x in range(w)]
+    cells += [(w - 1, y, 0) for y in range(1, h)]
+    cells += [(x, h - 1, 0) for x in range(w - 2, -1, -1)]
+    cells += [(0, y, 0) for y in range(h - 2, 0, -1)]
+    assert len(cells) == n
+    packed = [pack(*c) for c in cells]
+    out = [face_between(packed[i], packed[(i + 1) % n]) for i in range(n)]
+    return cells, out
+
+
+def idle_actor_bytes(n: int, model: str = "serial") -> dict[str, Any]:
+    """Memory of ``n`` idle actors: the world entries, the modules, their roles
+    and the runtime's per-module tables, measured with tracemalloc (the input
+    cell list is built before tracing starts and is not counted)."""
+    cells, out = ring(n)
+    gc.collect()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        world = World(cells)
+        roles = [Relay(f) for f in out]
+        runtime = RING_MODELS[model](world, roles)
+        gc.collect()
+        used = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    del runtime, roles, world
+    return {"actors": n, "bytes": used, "bytes_per_actor": used / n}
+
+
+def _relay_run(
+    model: str, actors: int, messages: int, tokens: int, seed: int
+) -> dict[str, Any]:
+    cells, out = ring(actors)
+    hops = max(1, messages // tokens)
+    gap = actors // tokens
+    roles = [Relay(f, hops if i % gap == 0 and i // gap < tokens else 0) for i, f in enumerate(out)]
+    world = World(cells)
+    rt = RING_MODELS[model](world, roles, seed=seed)
+    total = tokens * hops
+    started = time.perf_counter()
+    rt.start()
+    rt.step()  # the first turn of every actor (all idle but the token holders)
+    first = time.perf_counter()
+    cpu0 = time.process_time()
+    warm_delivered, warm_turns = rt.delivered, rt.turns
+    steps = 1
+    while rt.delivered < total:
+        rt.step()
+        steps += 1
+    cpu = time.process_time() - cpu0
+    wall = time.perf_counter() - first
+    delivered = rt.delivered - warm_delivered
+    return {
+        "model": model,
+        "tokens": tokens,
+        "hops_per_token": hops,
+        "steps": steps,
+        "messages_delivered": delivered,
+        "messages_dropped": rt.dropped,
+        "turns": rt.turns - warm_turns,
+        "first_step_seconds": first - started,
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "messages_per_second": delivered / wall if wall > 0 else 0.0,
+    }
+
+
+def runtime_bench(
+    actors: int = 100_000,
+    messages: int = 2_000_000,
+    tokens: int = 1000,
+    models: tuple[str, ...] = ("serial", "synchronous"),
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Relay ``tokens`` tokens round a ring of ``actors`` modules until
+    ``messages`` have been delivered (rounded down to a multiple of ``tokens``),
+    in each execution model of ``models``; the first model's figures are also
+    the top-level ones.  The first step, in which every actor takes its initial
+    turn, is timed apart (``first_step_seconds``), so ``messages_per_second``
+    is the steady relay rate."""
+    actors += actors % 2
+    tokens = max(1, min(tokens, actors))
+    memory = idle_actor_bytes(actors, models[0])
+    runs = {m: _relay_run(m, actors, messages, tokens, seed) for m in models}
+    head = runs[models[0]]
+    return {
+        "benchmark": "runtime",
+        "actors": actors,
+        **head,
+        "bytes_per_actor": memory["bytes_per_actor"],
+        "idle_bytes": memory["bytes"],
+        "models": runs,
+        "peak_rss_bytes": peak_rss_bytes(),
+    }
+
+
+# -- flood: VisibleSim's distanceSC --------------------------------------------------------
+class FloodRuntime(AsynchronousRuntime):
+    """The asynchronous model for the flood: a module acts as soon as a message
+    reaches it (no clock period, no phase), there is no initial idle turn (the
+    source speaks from ``on_start``, as VisibleSim's ``startup``), and the time
+    of the latest event is kept through the clock hook."""
+
+    def __init__(self, *args, first_turns: bool = False, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        n = len(self.modules)
+        self._period = [0.0] * n
+        self._next_ok = [0.0] * n
+        self.first_turns = first_turns
+        self.last_event = 0.0
+
+    def start(self) -> None:
+        super().start()
+        if not self.first_turns:
+            self._heap = [e for e in self._heap if e[2] != TURN]
+            heapq.heapify(self._heap)
+            self._scheduled = bytearray(len(self.modules))
+
+    async def _wait_until(self, when: float) -> None:
+        self.last_event = when
+
+    @property
+    def events_left(self) -> int:
+        return len(self._heap)
+
+
+def flood_messages_without_correction(s: int) -> int:
+    """Messages of a flood in which every module keeps its first distance: the
+    source tells its 3 neighbours, every other module its neighbours but one.
+    (Directed face links of an ``s``-cube, less one per non-source module.)"""
+    links = 2 * 3 * s * s * (s - 1)
+    return links - (s**3 - 1)
+
+
+def flood_bench(
+    size: int,
+    *,
+    seed: int = 0,
+    latency: tuple[float, float] = (0.002, 0.0021),
+    first_turns: bool = False,
+) -> dict[str, Any]:
+    """Flood distances from cell ``(0, 0, 0)`` of a solid cube of side ``size``.
+
+    Virtual time is in seconds: each message takes a delay uniform in
+    ``latency`` (2000 to 2100 microseconds by default), so the whole flood fits
+    in the first time step ``(0, 1]``; ``advance()`` is called until no event
+    is left.  The final distances are checked against the Manhattan distance.
+    """
+    s = size
+    cells = [(x, y, z) for x in range(s) for y in range(s) for z in range(s)]
+    roles = [Flood(source=(c == (0, 0, 0))) for c in cells]
+    world = World(cells)
+    rt = FloodRuntime(world, roles, seed=seed, latency=latency, first_turns=first_turns)
+
+    async def drive() -> int:
+        steps = 0
+        while rt.events_left:
+            await rt.advance()
+            steps += 1
+        return steps
+
+    started, cpu0 = time.perf_counter(), time.process_time()
+    rt.start()
+    steps = asyncio.run(drive())
+    wall, cpu = time.perf_counter() - started, time.process_time() - cpu0
+    wrong = sum(1 for m in rt.modules if m.role.dist != sum(unpack(world.pos[m.id])))
+    minimal = flood_messages_without_correction(s)
+    improvements = sum(m.role.updates for m in rt.modules)
+    return {
+        "benchmark": "flood",
+        "size": s,
+        "modules": world.n,
+        "seed": seed,
+        "latency": list(latency),
+        "messages_sent": rt.sent,
+        "messages_delivered": rt.delivered,
+        "messages_if_no_correction": minimal,
+        "corrections": improvements - (world.n - 1),
+        "turns": rt.turns,
+        "steps": steps,
+        "simulated_seconds": rt.last_event,
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "messages_per_second": rt.delivered / wall if wall > 0 else 0.0,
+        "distances_ok": wrong == 0,
+        "wrong_distances": wrong,
+        "peak_rss_bytes": peak_rss_bytes(),
+    }
+
+
+# -- authority and monitors ----------------------------------------------------------------
+def _topped_cube(s: int) -> tuple[list[tuple[int, int, int]], list[int]]:
+    """A solid ``s``-cube with movers on its top face: one module at every even
+    ``(x, y)`` with ``x + 1, y + 1 < s``, at height ``s``.  A mover slides to
+    ``+x`` or ``+y`` (a cell only it can reach) and back, always over the top
+    face, so every move is legal.  Returns the cells and the mover ids."""
+    cells = [(x, y, z) for x in range(s) for y in range(s) for z in range(s)]
+    first = len(cells)
+    cells += [(x, y, s) for x in range(0, s - 1, 2) for y in range(0, s - 1, 2)]
+    return cells, list(range(first, len(cells)))
+
+
+class _Shuttle:
+    """Moves each mover out (``+x`` or ``+y``, at random) and back."""
+
+    __slots__ = ("back", "rng")
+
+    def __init__(self, seed: int) -> None:
+        self.back: dict[int, int] = {}
+        self.rng = stream(seed, "bench/authority")
+
+    def faces(self, movers: list[int]) -> list[tuple[int, int]]:
+        back, r = self.back, self.rng.random
+        plan = []
+        for mid in movers:
+            face = back.pop(mid, -1)
+            if face < 0:
+                face = PX if r() < 0.5 else PY
+                back[mid] = OPPOSITE[face]
+            plan.append((mid, face))
+        return plan
+
+
+def _authority_rate(s: int, moves: int, seed: int) -> dict[str, Any]:
+    cells, movers = _topped_cube(s)
+    world = World(cells)
+    authority = Authority(world)
+    shuttle = _Shuttle(seed)
+    steps = max(1, moves // len(movers))
+    plans = [shuttle.faces(movers) for _ in range(steps)]  # drawn before timing
+    request = authority.request
+    started = time.perf_counter()
+    for t, plan in enumerate(plans, 1):
+        authority.begin_step(t)
+        for mid, face in plan:
+            request(mid, face)
+        authority.end_step(t)
+        authority.take_changed()
+    wall = time.perf_counter() - started
+    return {
+        "size": s,
+        "movers": len(movers),
+        "requests": steps * len(movers),
+        "moves_granted": authority.granted,
+        "moves_denied": sum(authority.denied.values()),
+        "wall_seconds": wall,
+        "moves_per_second": authority.granted / wall if wall > 0 else 0.0,
+    }
+
+
+def _monitor_cost(s: int, per_step: int, steps: int, seed: int) -> dict[str, Any]:
+    cells, movers = _topped_cube(s)
+    if per_step > len(movers):
+        raise ValueError(f"{per_step} moves per step, but a {s}-cube has {len(movers)} movers")
+    world = World(cells)
+    authority = Authority(world)
+    shuttle = _Shuttle(seed)
+    pick = stream(seed, "bench/monitor-pick")
+    started = time.perf_counter()
+    monitor = InvariantMonitor(world.occ, world.n)
+    found = list(monitor.initial_check())
+    build = time.perf_counter() - started
+    # Movers that are out must come back: choose among those at home and those out.
+    costs = []
+    for t in range(1, steps + 1):
+        out = list(shuttle.back)
+        home = [m for m in movers if m not in shuttle.back] if len(out) < len(movers) else []
+        chosen = out[:per_step]
+        if len(chosen) < per_step:
+            chosen += pick.sample(home, min(per_step - len(chosen), len(home)))
+        authority.begin_step(t)
+        for mid, face in shuttle.faces(chosen):
+            authority.request(mid, face)
+        authority.end_step(t)
+        changed = authority.take_changed()
+        t0 = time.perf_counter()
+        found += monitor.check(t, changed)
+        costs.append(time.perf_counter() - t0)
+    return {
+        "size": s,
+        "modules": world.n,
+        "moves_per_step": per_step,
+        "steps": steps,
+        "moves_granted": authority.granted,
+        "violations": len(found),
+        "monitor_build_seconds": build,
+        "monitor_us_per_step_mean": 1e6 * statistics.fmean(costs),
+        "monitor_us_per_step_median": 1e6 * statistics.median(costs),
+        "monitor_us_per_move": 1e6 * sum(costs) / max(1, authority.granted),
+    }
+
+
+def authority_bench(
+    *,
+    sizes: tuple[int, ...] = (10, 40),
+    moves: int = 400_000,
+    moves_per_step: int = 25,
+    monitor_steps: int = 2000,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Granted moves per second of the authority alone (movers sliding out and
+    back on the top face of the largest cube), and the invariant monitors' cost
+    per step at each size for the same ``moves_per_step``."""
+    rate = _authority_rate(max(sizes), moves, seed)
+    monitors = {str(s): _monitor_cost(s, moves_per_step, monitor_steps, seed) for s in sizes}
+    small, large = monitors[str(min(sizes))], monitors[str(max(sizes))]
+    return {
+        "benchmark": "authority",
+        **rate,
+        "monitor": monitors,
+        "monitor_cost_ratio_large_to_small": (
+            large["monitor_us_per_step_mean"] / small["monitor_us_per_step_mean"]
+        ),
+        "peak_rss_bytes": peak_rss_bytes(),
+    }
+
+
+# -- the cube locomotion test ----------------------------------------------------------------
+def cube_bench(
+    size: int,
+    *,
+    model: str = "serial",
+    monitor_every: int = 1,
+    seed: int = 0,
+    max_steps: int = 100_000,
+) -> dict[str, Any]:
+    """Run the Robomotion cube test (SPEC 7) and return its figures."""
+    sim = Simulation(
+        cube(size),
+        model=model,
+        seed=seed,
+        goal=size - 1,
+        max_steps=max_steps,
+        monitor_every=monitor_every,
+    )
+    outcome = asyncio.run(sim.run())
+    m = outcome.metrics
+    keys = (
+        "model", "seed", "modules", "goal", "steps", "reached", "distance", "steps_per_unit",
+        "sam", "actuations", "messages_sent", "messages_delivered", "moves_granted",
+        "moves_denied", "violations", "deadlock", "monitor_every", "wall_seconds",
+        "messages_per_second", "moves_per_second", "peak_rss_bytes",
+    )
+    return {"benchmark": "cube", "size": size, **{k: m[k] for k in keys}}
+
+
+__all__ = [
+    "FloodRuntime",
+    "authority_bench",
+    "cube_bench",
+    "flood_bench",
+    "flood_messages_without_correction",
+    "idle_actor_bytes",
+    "ring",
+    "runtime_bench",
+]
