@@ -27,6 +27,8 @@ class Free(Role):
     # -- messages -----------------------------------------------------------------------
     def on_question(self, ctx, face, kind, body):
         if kind == o.MOVE_DIRECTION:
+            if self.order == o.PUSH_ME and body[0] != o.PUSH_ME:
+                ctx.cancel(OPPOSITE[self.fwd], o.PUSH_REQUEST)
             self.order, self.fwd, self.side, self.up, self.face = body
             ctx.stay_awake()
             return ()

@@ -204,7 +204,10 @@ class Runtime:
                 self.stale += len(m.mail)
                 m.mail.clear()
             if m.ep is not None:
-                m.ep.forget()  # its neighbours are new: their questions start afresh
+                # Its neighbours are new: questions asked of the old ones, and the
+                # replies remembered for them, no longer mean anything.
+                m.ep.cancel_all()
+                m.ep.forget()
         self.wake(m)
 
     def _on_move(self, move: Move) -> None:
