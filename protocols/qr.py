@@ -219,7 +219,10 @@ class Endpoint:
         if face is None:
             self._answered = None
             return
-        for key in [k for k in answered if k[0] == face]:
+        keys = [k for k in answered if k[0] == face]
+        if not keys:
+            return
+        for key in keys:
             del answered[key]
         if not answered:
             self._answered = None

@@ -36,6 +36,16 @@ class LChild(Role):
         self.dirty = True
         ctx.stay_awake()
 
+    def watched(self) -> int:
+        """The faces on which this L-child directs free modules in its status."""
+        status = self.status
+        mask = 0
+        if status == o.BACKEND or status == o.BACKEND_CLEAR:
+            mask |= 1 << OPPOSITE[self.fwd]
+        elif status == o.TRUE_FRONT:
+            mask |= 1 << self.fwd
+        return mask
+
     # -- messages -----------------------------------------------------------------------
     def on_question(self, ctx, face, kind, body):
         if kind == o.INIT_LCHILD and face == self.to_main():
@@ -43,8 +53,9 @@ class LChild(Role):
             if status != self.status or fwd != self.fwd:
                 self.status, self.fwd, self.side, self.up = status, fwd, side, up
                 self.dirty = True
+                self.path_orders(ctx, True)
                 ctx.stay_awake()
-            return ()
+            return self.acknowledge(ctx)
         if kind == o.DIS_READY or kind == o.ASM_READY:
             inner, outer = self.to_main(), self.outward()
             if face == inner:
@@ -78,9 +89,13 @@ class LChild(Role):
 
     # -- directing free modules -----------------------------------------------------------
     def on_tick(self, ctx):
-        status = self.status
         dirty = self.dirty
+        if not dirty and not ctx.changes & self.watched():
+            return
         self.dirty = False
+        status = self.status
+        if dirty:
+            ctx.watch(self.watched())
         fwd, side, up = self.fwd, self.side, self.up
         behind = OPPOSITE[fwd]
         if status == o.BACKEND or status == o.BACKEND_CLEAR:
@@ -98,6 +113,10 @@ class LChild(Role):
 
     def path_orders(self, ctx, dirty: bool) -> None:
         """Orders for the path space (L-child-1 only)."""
+
+    def acknowledge(self, ctx) -> tuple | None:
+        """The reply to INIT-LCHILD (``None``: not yet)."""
+        return ()
 
 
 def direct(ctx, face: int, body: tuple | None, dirty: bool) -> None:
@@ -133,6 +152,12 @@ class LChild1(LChild):
         # Ahead of L-child-1: go ahead of the L-main (down).
         return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.up])
 
+    def watched(self) -> int:
+        mask = LChild.watched(self)
+        if self.status != o.ALT_FRONT:
+            mask |= 1 << self.side  # the path space
+        return mask
+
     def path_orders(self, ctx, dirty: bool) -> None:
         status = self.status
         if status == o.MIDDLE:
@@ -147,6 +172,13 @@ class LChild1(LChild):
             code = o.NONE
         body = o.order(code, self.fwd, self.side, self.up) if code != o.NONE else None
         direct(ctx, self.side, body, dirty)
+
+    def acknowledge(self, ctx) -> tuple | None:
+        # Before its L-group breaks up, the module in the path space must have
+        # heard that it may go forward: it would wait for a pull forever.
+        if self.status == o.BACKEND_CLEAR and ctx.asking(self.side, o.MOVE_DIRECTION):
+            return None
+        return ()
 
     def ready_to_dis(self, ctx) -> tuple | None:
         """Clear behind this module, and behind the path space (checked last,

@@ -144,11 +144,25 @@ class LMain(Role):
             ctx.ask(OPPOSITE[self.side], o.DIS_READY)
 
     # -- decisions ----------------------------------------------------------------------
+    def watched(self) -> int:
+        """The faces whose contact changes matter to this L-main now."""
+        status = self.status
+        if status == o.TRUE_FRONT:
+            return 1 << self.fwd  # a module arriving ahead
+        if status == o.BACKEND:
+            return 1 << OPPOSITE[self.fwd]  # modules behind, to direct and to wait for
+        if self.phase == B_TELL:
+            return 1 << OPPOSITE[self.up] | 1 << OPPOSITE[self.side]  # relays leaving
+        return 0
+
     def on_tick(self, ctx):
         status = self.status
-        if status == o.MIDDLE:
-            return
         dirty = self.dirty
+        if dirty:
+            ctx.watch(self.watched())
+        if status == o.MIDDLE:
+            self.dirty = False
+            return
         self.dirty = False
         complete = self.acks == V_ACK | H_ACK
         flags = self.flags
@@ -205,6 +219,7 @@ class LMain(Role):
             if self.flags & o.DIS_UP and self.flags & o.DIS_SIDE:
                 self.phase = phase = B_TELL
                 self._tell_disassembly(ctx)
+                ctx.watch(self.watched())
         elif phase == B_TELL:
             below, left = OPPOSITE[self.up], OPPOSITE[self.side]
             # A relay that is gone has delivered: its L-group only breaks up after

@@ -22,6 +22,7 @@ from .actor import ABORTED, DENIED, MOVED, PULLED, PUSHED, Module, Role
 from .context import Context
 
 TELL = int(Tag.TELL)
+_FACES = tuple(range(6))
 
 
 class Runtime:
@@ -188,6 +189,7 @@ class Runtime:
         if m.ep is not None:
             m.ep.cancel_all()
         m.role = role
+        m.watch = 0x3F  # a new role senses every face until it says otherwise
         self.role_changes.append((m.id, role.name))
         role.on_start(self.ctx)
         m.keep = True
@@ -227,15 +229,17 @@ class Runtime:
         else:
             cells = (src, dst)
         for c in cells:
-            for f in range(6):
+            for f in _FACES:
                 nb = occ.get(c + DELTA[f])
                 if nb is not None:
                     nm = modules[nb]
                     face = OPPOSITE[f]
-                    nm.sensed |= 1 << face
+                    bit = 1 << face
+                    nm.sensed |= bit
                     if nm.ep is not None:
                         nm.ep.forget(face)  # another neighbour there now
-                    wake(nm)
+                    if nm.watch & bit:
+                        wake(nm)
 
     # -- figures --------------------------------------------------------------------------
     def counters(self) -> dict[str, int]:

@@ -61,6 +61,16 @@ class Context:
         since this module's previous turn?"""
         return bool(self._m.sensed >> face & 1)
 
+    @property
+    def changes(self) -> int:
+        """Bit mask of the faces whose contact changed since the previous turn."""
+        return self._m.sensed
+
+    def watch(self, faces: int) -> None:
+        """Only contact changes on these faces (a bit mask) give this module a turn;
+        changes on the others are still seen in :attr:`changes` at its next turn."""
+        self._m.watch = faces
+
     def can_move(self, face: int, kind: str = "slide", b: int | None = None) -> bool:
         """Is this move possible now?"""
         return self._rt.authority.check(self._m.id, face, kind, b) is None
