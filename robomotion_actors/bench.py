@@ -61,26 +61,35 @@ def ring(n: int) -> tuple[list[tuple[int, int, int]], list[int]]:
 def idle_actor_bytes(n: int, model: str = "serial") -> dict[str, Any]:
     """Memory of ``n`` idle actors: the world entries, the modules, their roles
     and the runtime's per-module tables, measured with tracemalloc (the input
-    cell list is built before tracing starts and is not counted)."""
+    cell list is built before tracing starts and is not counted).  Then every
+    actor receives one message, and the memory is measured again: a module
+    keeps its mailbox once it has had mail (``bytes_per_actor_after_mail``)."""
     cells, out = ring(n)
     gc.collect()
     tracemalloc.start()
     try:
         before = tracemalloc.get_traced_memory()[0]
         world = World(cells)
-        roles = [Relay(f) for f in out]
+        roles = [Relay(f, hops=1) for f in out]
         runtime = RING_MODELS[model](world, roles)
         gc.collect()
-        used = tracemalloc.get_traced_memory()[0] - before
+        idle = tracemalloc.get_traced_memory()[0] - before
+        runtime.start()  # every actor tells its neighbour one message
+        runtime.step()
+        gc.collect()
+        mailed = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()
     del runtime, roles, world
-    return {"actors": n, "bytes": used, "bytes_per_actor": used / n}
+    return {
+        "actors": n,
+        "bytes": idle,
+        "bytes_per_actor": idle / n,
+        "bytes_per_actor_after_mail": mailed / n,
+    }
 
 
-def _relay_run(
-    model: str, actors: int, messages: int, tokens: int, seed: int
-) -> dict[str, Any]:
+def _relay_run(model: str, actors: int, messages: int, tokens: int, seed: int) -> dict[str, Any]:
     cells, out = ring(actors)
     hops = max(1, messages // tokens)
     gap = actors // tokens
@@ -113,6 +122,7 @@ def _relay_run(
         "wall_seconds": wall,
         "cpu_seconds": cpu,
         "messages_per_second": delivered / wall if wall > 0 else 0.0,
+        "messages_per_cpu_second": delivered / cpu if cpu > 0 else 0.0,
     }
 
 
@@ -125,22 +135,23 @@ def runtime_bench(
 ) -> dict[str, Any]:
     """Relay ``tokens`` tokens round a ring of ``actors`` modules until
     ``messages`` have been delivered (rounded down to a multiple of ``tokens``),
-    in each execution model of ``models``; the first model's figures are also
-    the top-level ones.  The first step, in which every actor takes its initial
-    turn, is timed apart (``first_step_seconds``), so ``messages_per_second``
-    is the steady relay rate."""
+    in each execution model of ``models``; the first model's figures are the
+    top-level ones, the others' are under their model's name.  The first step,
+    in which every actor takes its initial turn, is timed apart
+    (``first_step_seconds``), so ``messages_per_second`` is the steady relay
+    rate."""
     actors += actors % 2
     tokens = max(1, min(tokens, actors))
     memory = idle_actor_bytes(actors, models[0])
-    runs = {m: _relay_run(m, actors, messages, tokens, seed) for m in models}
-    head = runs[models[0]]
+    head, *others = (_relay_run(m, actors, messages, tokens, seed) for m in models)
     return {
         "benchmark": "runtime",
         "actors": actors,
         **head,
         "bytes_per_actor": memory["bytes_per_actor"],
+        "bytes_per_actor_after_mail": memory["bytes_per_actor_after_mail"],
         "idle_bytes": memory["bytes"],
-        "models": runs,
+        **{r["model"]: r for r in others},
         "peak_rss_bytes": peak_rss_bytes(),
     }
 
@@ -183,25 +194,25 @@ def flood_messages_without_correction(s: int) -> int:
     return links - (s**3 - 1)
 
 
-def flood_bench(
+def run_flood(
     size: int,
     *,
     seed: int = 0,
     latency: tuple[float, float] = (0.002, 0.0021),
     first_turns: bool = False,
-) -> dict[str, Any]:
-    """Flood distances from cell ``(0, 0, 0)`` of a solid cube of side ``size``.
+) -> tuple[FloodRuntime, dict[str, Any]]:
+    """Flood distances from cell ``(0, 0, 0)`` of a solid cube of side ``size``
+    until no event is left; return the runtime (its roles hold the distances)
+    and the timings.
 
     Virtual time is in seconds: each message takes a delay uniform in
     ``latency`` (2000 to 2100 microseconds by default), so the whole flood fits
-    in the first time step ``(0, 1]``; ``advance()`` is called until no event
-    is left.  The final distances are checked against the Manhattan distance.
-    """
+    in the first time step ``(0, 1]`` and ``advance()`` runs once (it is called
+    until no event is left, whatever the latency)."""
     s = size
     cells = [(x, y, z) for x in range(s) for y in range(s) for z in range(s)]
     roles = [Flood(source=(c == (0, 0, 0))) for c in cells]
-    world = World(cells)
-    rt = FloodRuntime(world, roles, seed=seed, latency=latency, first_turns=first_turns)
+    rt = FloodRuntime(World(cells), roles, seed=seed, latency=latency, first_turns=first_turns)
 
     async def drive() -> int:
         steps = 0
@@ -214,25 +225,41 @@ def flood_bench(
     rt.start()
     steps = asyncio.run(drive())
     wall, cpu = time.perf_counter() - started, time.process_time() - cpu0
+    return rt, {"steps": steps, "wall_seconds": wall, "cpu_seconds": cpu}
+
+
+def flood_bench(
+    size: int,
+    *,
+    seed: int = 0,
+    latency: tuple[float, float] = (0.002, 0.0021),
+    first_turns: bool = False,
+) -> dict[str, Any]:
+    """The flood of :func:`run_flood`, its figures, and a check of the final
+    distances against the Manhattan distance from the corner."""
+    rt, timing = run_flood(size, seed=seed, latency=latency, first_turns=first_turns)
+    world = rt.world
     wrong = sum(1 for m in rt.modules if m.role.dist != sum(unpack(world.pos[m.id])))
-    minimal = flood_messages_without_correction(s)
     improvements = sum(m.role.updates for m in rt.modules)
+    wall, cpu = timing["wall_seconds"], timing["cpu_seconds"]
     return {
         "benchmark": "flood",
-        "size": s,
+        "size": size,
         "modules": world.n,
         "seed": seed,
         "latency": list(latency),
+        "first_turns": first_turns,
         "messages_sent": rt.sent,
         "messages_delivered": rt.delivered,
-        "messages_if_no_correction": minimal,
+        "messages_if_no_correction": flood_messages_without_correction(size),
         "corrections": improvements - (world.n - 1),
         "turns": rt.turns,
-        "steps": steps,
+        "steps": timing["steps"],
         "simulated_seconds": rt.last_event,
         "wall_seconds": wall,
         "cpu_seconds": cpu,
         "messages_per_second": rt.delivered / wall if wall > 0 else 0.0,
+        "messages_per_cpu_second": rt.delivered / cpu if cpu > 0 else 0.0,
         "distances_ok": wrong == 0,
         "wrong_distances": wrong,
         "peak_rss_bytes": peak_rss_bytes(),
@@ -387,10 +414,27 @@ def cube_bench(
     outcome = asyncio.run(sim.run())
     m = outcome.metrics
     keys = (
-        "model", "seed", "modules", "goal", "steps", "reached", "distance", "steps_per_unit",
-        "sam", "actuations", "messages_sent", "messages_delivered", "moves_granted",
-        "moves_denied", "violations", "deadlock", "monitor_every", "wall_seconds",
-        "messages_per_second", "moves_per_second", "peak_rss_bytes",
+        "model",
+        "seed",
+        "modules",
+        "goal",
+        "steps",
+        "reached",
+        "distance",
+        "steps_per_unit",
+        "sam",
+        "actuations",
+        "messages_sent",
+        "messages_delivered",
+        "moves_granted",
+        "moves_denied",
+        "violations",
+        "deadlock",
+        "monitor_every",
+        "wall_seconds",
+        "messages_per_second",
+        "moves_per_second",
+        "peak_rss_bytes",
     )
     return {"benchmark": "cube", "size": size, **{k: m[k] for k in keys}}
 
@@ -403,5 +447,6 @@ __all__ = [
     "flood_messages_without_correction",
     "idle_actor_bytes",
     "ring",
+    "run_flood",
     "runtime_bench",
 ]

@@ -193,6 +193,13 @@ class LChild1(LChild):
                 ctx.ask(path, o.BACK_CLEAR, (self.fwd,))
             return None
         answer, self.p_clear = self.p_clear, -1
+        if answer and self.status == o.BACKEND:
+            # Clear behind stays clear (paper, Proposition 4): the path module may
+            # go forward now, long before the L-group breaks up.
+            self.status = o.BACKEND_CLEAR
+            self.path_orders(ctx, True)
+            self.dirty = True
+            ctx.stay_awake()
         return (answer,)
 
 

@@ -80,9 +80,11 @@ class AsynchronousRuntime(Runtime):
         return why
 
     # -- the transport's view of time -------------------------------------------------
-    def _post(self, src: int, dest: int, face_in: int, env: tuple, extra: int) -> None:
+    def _post(
+        self, src: int, stamp: int, dest: int, face_in: int, env: tuple, extra: int
+    ) -> None:
         lat = self.lat_lo + (self.lat_hi - self.lat_lo) * self._lat.random()
-        self._push(self.now + lat + extra, MESSAGE, src, dest, face_in, env)
+        self._push(self.now + lat + extra, MESSAGE, src, stamp, dest, face_in, env)
 
     async def advance(self) -> list[Move]:
         self.t = t = self.t + 1
@@ -103,7 +105,7 @@ class AsynchronousRuntime(Runtime):
                 self._next_ok[mid] = when + self._period[mid]
                 self.turn(m)
             else:
-                self.transport.send(event[3], event[4], event[5], event[6], 0)
+                self.transport.send(event[3], event[4], event[5], event[6], event[7], 0)
         self.now = limit
         authority.end_step(t)
         return authority.moves

@@ -112,19 +112,22 @@ class Runtime:
                 self.dropped += 1
                 return
             for d in delays:
-                self._post(m.id, dest, face_in, env, d)
+                self._post(m.id, m.moves, dest, face_in, env, d)
         else:
-            self._post(m.id, dest, face_in, env, 0)
+            self._post(m.id, m.moves, dest, face_in, env, 0)
 
-    def _post(self, src: int, dest: int, face_in: int, env: tuple, extra: int) -> None:
+    def _post(
+        self, src: int, stamp: int, dest: int, face_in: int, env: tuple, extra: int
+    ) -> None:
         """Hand an envelope to the transport, due ``latency + extra`` steps from now."""
-        self.transport.send(src, dest, face_in, env, self.t + self.latency + extra)
+        self.transport.send(src, stamp, dest, face_in, env, self.t + self.latency + extra)
 
-    def deliver(self, src: int, dest: int, face: int, env: tuple) -> None:
-        """Put an envelope in a mailbox (the transport's callback), if the sender
-        still touches the receiver through the faces it was sent over."""
+    def deliver(self, src: int, stamp: int, dest: int, face: int, env: tuple) -> None:
+        """Put an envelope in a mailbox (the transport's callback), if the link it
+        was sent over still holds: the sender has not moved since, and it still
+        touches the receiver through those faces."""
         pos = self.world.pos
-        if pos[src] != pos[dest] + DELTA[face]:
+        if self.modules[src].moves != stamp or pos[src] != pos[dest] + DELTA[face]:
             self.dropped += 1
             self.link_broken += 1
             return
@@ -199,6 +202,7 @@ class Runtime:
         m = self.modules[mid]
         m.moved = how
         if how <= PULLED:
+            m.moves += 1
             # Every face link of a module that moved broke: what it had received
             # there but not read yet was meant for the place it left.
             m.sensed = 0x3F

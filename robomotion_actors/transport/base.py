@@ -1,10 +1,10 @@
 """The transport interface: how envelopes travel between modules.
 
 The runtime resolves the physical link (which module touches the sender's face)
-and hands the transport ``(src, dest, face_in, envelope, due)``; the transport
-delivers it at step ``due`` or later through the ``deliver`` callback, which
-drops it if the two modules no longer touch through those faces (a message
-travels over a face link, and a link that broke takes its messages with it).  A transport for several hosts (Zenoh) batches the
+and hands the transport ``(src, stamp, dest, face_in, envelope, due)``; the
+transport delivers it at step ``due`` or later through the ``deliver`` callback,
+which drops it if the link it was sent over broke meanwhile: the sender moved
+since (``stamp`` is its move count at sending) or the two no longer touch.  A transport for several hosts (Zenoh) batches the
 envelopes per destination host into msgpack frames and sends them on
 ``flush()``, once a round.
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
-Deliver = Callable[[int, int, int, tuple], None]
+Deliver = Callable[[int, int, int, int, tuple], None]
 
 
 class Transport(ABC):
@@ -27,7 +27,7 @@ class Transport(ABC):
         self.deliver = deliver
 
     @abstractmethod
-    def send(self, src: int, dest: int, face_in: int, env: tuple, due: int) -> None:
+    def send(self, src: int, stamp: int, dest: int, face_in: int, env: tuple, due: int) -> None:
         """Carry ``env`` from module ``src`` to module ``dest``, arriving on its face
         ``face_in`` at step ``due`` (at once when ``due <= now``)."""
 

@@ -15,18 +15,20 @@ class InProcessTransport(Transport):
     def __init__(self, *, encode: bool = False) -> None:
         self.now = 0
         self.encode = encode
-        self._later: dict[int, list[tuple[int, int, int, object]]] = {}
+        self._later: dict[int, list[tuple[int, int, int, int, object]]] = {}
         self._count = 0
 
-    def send(self, src: int, dest: int, face_in: int, env: tuple, due: int) -> None:
+    def send(self, src: int, stamp: int, dest: int, face_in: int, env: tuple, due: int) -> None:
         payload: object = codec.encode(env) if self.encode else env
         if due <= self.now:
-            self.deliver(src, dest, face_in, codec.decode(payload) if self.encode else env)  # type: ignore[arg-type]
+            if self.encode:
+                env = codec.decode(payload)  # type: ignore[arg-type]
+            self.deliver(src, stamp, dest, face_in, env)
             return
         bucket = self._later.get(due)
         if bucket is None:
             self._later[due] = bucket = []
-        bucket.append((src, dest, face_in, payload))
+        bucket.append((src, stamp, dest, face_in, payload))
         self._count += 1
 
     def release(self, now: int) -> None:
@@ -38,11 +40,11 @@ class InProcessTransport(Transport):
             self._count -= len(bucket)
             deliver = self.deliver
             if self.encode:
-                for src, dest, face, payload in bucket:
-                    deliver(src, dest, face, codec.decode(payload))  # type: ignore[arg-type]
+                for src, stamp, dest, face, payload in bucket:
+                    deliver(src, stamp, dest, face, codec.decode(payload))  # type: ignore[arg-type]
             else:
-                for src, dest, face, env in bucket:
-                    deliver(src, dest, face, env)  # type: ignore[arg-type]
+                for src, stamp, dest, face, env in bucket:
+                    deliver(src, stamp, dest, face, env)  # type: ignore[arg-type]
 
     @property
     def in_flight(self) -> int:
