@@ -14,6 +14,11 @@ from a different module than the last one. A reply is accepted only if its ``(fa
 matches an outstanding question, and a remembered reply is re-sent only for the same
 ``(face, kind, corr)``. Correlation ids therefore start at a point derived from ``origin`` (pass the
 module id) so that neighbours do not count through the same ids.
+
+A question whose corr is a little behind the last one answered on its ``(face, kind)`` is a late
+copy of a question its asker has replaced: it is dropped, never run. That comparison is only
+meaningful for one asker, so the runtime must call :meth:`Endpoint.forget` on a face whose
+neighbour changed.
 """
 
 from __future__ import annotations
@@ -26,11 +31,11 @@ from .messages import MAX_CORR, QUESTION, REPLY, TELL, Envelope
 __all__ = ["STALE_WINDOW", "Endpoint", "Role", "corr_start", "dispatch"]
 
 Key = tuple[int, int]  # (face, kind)
+Send = Callable[[int, Envelope], object]
 
 # An asker's corr ids increase by one per question, so a question whose corr is a little behind
 # the last one answered on its (face, kind) is a late copy of a question already replaced.
 STALE_WINDOW = 1024
-Send = Callable[[int, Envelope], object]
 
 
 def corr_start(origin: int) -> int:
@@ -69,6 +74,7 @@ class Endpoint:
         """
         corr = self._corr
         self._corr = corr + 1 if corr < MAX_CORR else 1
+        kind = int(kind)  # plain ints on the wire and in traces, even if given a Kind
         entry = [(QUESTION, kind, corr, tuple(body)), None]
         key = (face, kind)
         out = self._out
@@ -191,10 +197,9 @@ class Endpoint:
         """Build the reply to question ``env`` and remember it as the one for (face, kind).
 
         One reply is remembered per (face, kind): a question with another corr replaces it,
-        except a late copy of a question the asker has already replaced (its corr is at most
-        :data:`STALE_WINDOW` behind the remembered one). That copy is answered but does not
-        evict the reply to the question still being asked, whose repeats would otherwise run
-        the role again.
+        except a late copy of a question the asker has already replaced (see :meth:`stale`;
+        :func:`dispatch` drops those before they get here). Such a copy is answered but does
+        not evict the reply to the question still being asked.
         """
         if env[0] != QUESTION:
             raise ValueError(f"can only answer a QUESTION, got tag {env[0]!r}")
@@ -247,8 +252,9 @@ def dispatch(ep: Endpoint, role: Role, ctx: Any, face: int, env: Envelope, send:
 
     - TELL: ``role.on_tell``.
     - QUESTION: a question already answered gets the same reply again without calling the role;
-      otherwise ``role.on_question`` runs and, unless it returns None, its reply is sent back on
-      ``face`` and remembered.
+      a late copy of a replaced question (:meth:`Endpoint.stale`) is dropped; otherwise
+      ``role.on_question`` runs and, unless it returns None, its reply is sent back on ``face``
+      and remembered.
     - REPLY: ``role.on_reply`` if it answers an outstanding question, once; otherwise dropped.
     """
     tag = env[0]

@@ -25,6 +25,9 @@ from .transport import Faults
 from .world import World
 
 
+MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
+
+
 def peak_rss_bytes() -> int:
     """Peak resident memory of this process so far."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -135,7 +138,9 @@ class Simulation:
             metrics = self.metrics(t, (world.sum_x - x0) / n, reached, violations, wall)
             metrics["deadlock"] = deadlock is not None
             if trace is not None:
-                trace.end(t, metrics)
+                # Measured times and memory differ from run to run: the trace keeps
+                # only what the seed determines, so the same seed gives the same bytes.
+                trace.end(t, {k: v for k, v in metrics.items() if k not in MEASURED})
                 trace.close()
         except BaseException:
             if trace is not None:

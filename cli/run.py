@@ -1,0 +1,263 @@
+"""``robomotion run``: one scenario, with a progress bar and a summary table."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from robomotion_actors.scenario import Scenario, ScenarioError, load_scenario
+
+from .common import FAILED, err, fail, one_line_json, out, output_path, write_json_atomically
+
+LISTED = 10  # violations listed in the summary
+
+
+class Model(StrEnum):
+    serial = "serial"
+    synchronous = "synchronous"
+    asynchronous = "asynchronous"
+    wallclock = "wallclock"
+
+
+def run(
+    scenario: Annotated[
+        Path | None,
+        typer.Argument(help="Scenario file (TOML, see configs/); default: a cube of side 6."),
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Random seed (run.seed).")] = None,
+    model: Annotated[Model | None, typer.Option(help="Execution model (run.model).")] = None,
+    size: Annotated[
+        int | None, typer.Option(help="Run a cube of this side instead (goal: size - 1).")
+    ] = None,
+    drop_rate: Annotated[
+        float | None, typer.Option(help="Module-to-module message drop probability.")
+    ] = None,
+    trace: Annotated[
+        Path | None, typer.Option(help="Write the trace (JSON Lines) here (output.trace).")
+    ] = None,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print the metrics as one JSON object, nothing else.")
+    ] = False,
+    monitor_every: Annotated[
+        int | None, typer.Option(help="Check the invariants every K steps; 0: off.")
+    ] = None,
+    max_steps: Annotated[int | None, typer.Option(help="Stop after this many steps.")] = None,
+) -> None:
+    """Run a scenario; exit 0 if it reached its goal with no violation and no deadlock."""
+    s = _scenario(scenario)
+    changes: dict[str, Any] = {
+        key: value
+        for key, value in (
+            ("run.seed", seed),
+            ("run.model", model.value if model is not None else None),
+            ("world.size", size),
+            ("faults.drop", drop_rate),
+            ("output.trace", os.fspath(trace) if trace is not None else None),
+            ("run.monitor_every", monitor_every),
+            ("run.max_steps", max_steps),
+        )
+        if value is not None
+    }
+    try:
+        s = s.override(changes)
+    except ScenarioError as e:
+        fail(_with_options(str(e)))
+
+    trace_path = output_path(s.output.trace, "trace") if s.output.trace else None
+    json_path = output_path(s.output.json_path, "metrics file") if s.output.json_path else None
+    show_progress = not json_out and err.is_terminal
+    try:
+        if show_progress:
+            with ProgressBar(s) as update:
+                outcome = asyncio.run(s.to_simulation(trace_path=trace_path, progress=update).run())
+        else:
+            outcome = asyncio.run(s.to_simulation(trace_path=trace_path).run())
+    except KeyboardInterrupt:
+        fail("interrupted; no results written", 130)
+    except OSError as e:  # the trace could not be written (disk full, permissions)
+        fail(f"{e.filename or 'output'}: {e.strerror or e}")
+
+    result = _result(s, outcome)
+    if json_path is not None:
+        write_json_atomically(json_path, result)
+    if json_out:
+        typer.echo(one_line_json(result))
+    else:
+        _summary(s, outcome, result, trace_path, json_path)
+    if not _succeeded(result):
+        raise typer.Exit(FAILED)
+
+
+def _scenario(path: Path | None) -> Scenario:
+    if path is None:
+        return Scenario.default()
+    try:
+        return load_scenario(path)
+    except ScenarioError as e:
+        fail(str(e))
+
+
+_OPTIONS = {
+    "run.seed": "--seed",
+    "run.model": "--model",
+    "world.size": "--size",
+    "faults.drop": "--drop-rate",
+    "output.trace": "--trace",
+    "run.monitor_every": "--monitor-every",
+    "run.max_steps": "--max-steps",
+}
+
+
+def _with_options(message: str) -> str:
+    """Name the option beside the scenario key it sets: ``world.size (--size): ...``."""
+    for key, option in _OPTIONS.items():
+        message = message.replace(f"{key}:", f"{key} ({option}):")
+    return message
+
+
+def _succeeded(result: dict[str, Any]) -> bool:
+    return bool(result["reached"]) and result["violations"] == 0 and not result["deadlock"]
+
+
+def _result(s: Scenario, outcome: Any) -> dict[str, Any]:
+    """The metrics, with the scenario's name and what went wrong, if anything."""
+    result: dict[str, Any] = {"scenario": s.name, **outcome.metrics}
+    result["first_violations"] = [
+        {"step": v.step, "kind": v.kind, "modules": list(v.modules[:20]), "detail": v.detail}
+        for v in outcome.violations[:LISTED]
+    ]
+    result["deadlock_report"] = outcome.deadlock
+    return result
+
+
+class ProgressBar:
+    """A rich progress bar on stderr: distance travelled out of the goal."""
+
+    def __init__(self, s: Scenario) -> None:
+        self.goal = s.goal
+        self.bar = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed:.2f}/{task.total:.0f} units"),
+            TextColumn("step {task.fields[step]}"),
+            TimeElapsedColumn(),
+            console=err,
+        )
+        self.task = self.bar.add_task(f"{s.name} ({s.run.model})", total=self.goal, step=0)
+
+    def __enter__(self):
+        self.bar.start()
+        return self.update
+
+    def update(self, step: int, distance: float) -> None:
+        self.bar.update(self.task, completed=min(max(distance, 0.0), self.goal), step=step)
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.stop()
+
+
+def _summary(
+    s: Scenario,
+    outcome: Any,
+    m: dict[str, Any],
+    trace_path: Path | None,
+    json_path: Path | None,
+) -> None:
+    ok = _succeeded(m)
+    table = Table(
+        title=f"robomotion run: {s.name}",
+        caption="reached the goal, no violation, no deadlock" if ok else "FAILED",
+        show_header=False,
+    )
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    spu = m["steps_per_unit"]
+    rows: list[tuple[str, str]] = [
+        ("world", f"{s.world.describe()} ({m['modules']} modules)"),
+        ("model, seed", f"{m['model']}, {m['seed']}"),
+        ("goal D", f"{m['goal']} units"),
+        ("steps T", str(m["steps"])),
+        ("distance travelled", f"{m['distance']:.3f}"),
+        ("reached", "yes" if m["reached"] else "no"),
+        ("steps per unit T/D", f"{spu:.2f}" if spu is not None and m["reached"] else "-"),
+        ("SAM rate", f"{m['sam']:.2%}"),
+        ("actuations", str(m["actuations"])),
+        ("messages sent", str(m["messages_sent"])),
+        ("messages delivered", str(m["messages_delivered"])),
+        ("messages dropped", str(m["messages_dropped"])),
+    ]
+    causes = {
+        "no neighbour on that face": m.get("messages_unroutable", 0),
+        "contact broken in flight": m.get("messages_link_broken", 0),
+        "mailbox overflow": m.get("mailbox_overflow", 0),
+    }
+    causes["lost to faults"] = m["messages_dropped"] - sum(causes.values())
+    rows += [(f"  dropped: {why}", str(k)) for why, k in causes.items() if k]
+    rows += [
+        ("moves granted", str(m["moves_granted"])),
+        ("moves denied", str(m["moves_denied"])),
+    ]
+    rows += [(f"  denied: {why}", str(k)) for why, k in m["moves_denied_by_reason"].items()]
+    by_kind = ", ".join(f"{k} {v}" for k, v in m.get("violations_by_kind", {}).items())
+    k = s.run.monitor_every
+    monitors = "off" if k == 0 else "every step" if k == 1 else f"every {k} steps"
+    rows += [
+        ("violations", f"{m['violations']}" + (f" ({by_kind})" if by_kind else "")),
+        ("monitors", monitors),
+        ("deadlock", _deadlock_text(outcome.deadlock)),
+        ("wall time", f"{m['wall_seconds']:.2f} s"),
+        ("peak memory", f"{m['peak_rss_bytes'] / 2**20:.1f} MiB"),
+        ("messages delivered per second", f"{m['messages_per_second']:,.0f}"),
+        ("moves per second", f"{m['moves_per_second']:,.0f}"),
+    ]
+    if trace_path is not None:
+        rows.append(("trace", str(trace_path)))
+    if json_path is not None:
+        rows.append(("metrics file", str(json_path)))
+    for name, value in rows:
+        table.add_row(name, value)
+    out.print(table)
+    if outcome.violations:
+        out.print(_violations_table(outcome.violations))
+    if outcome.deadlock:
+        out.print(_stuck_table(outcome.deadlock))
+
+
+def _deadlock_text(deadlock: dict[str, Any] | None) -> str:
+    if not deadlock:
+        return "no"
+    return f"yes: no move for {deadlock['idle_steps']} steps, until step {deadlock['step']}"
+
+
+def _violations_table(violations: list[Any]) -> Table:
+    table = Table(title=f"first violations ({len(violations)} in all)")
+    for col in ("step", "kind", "modules", "detail"):
+        table.add_column(col)
+    for v in violations[:LISTED]:
+        mods = ", ".join(map(str, v.modules[:8])) + (" ..." if len(v.modules) > 8 else "")
+        table.add_row(str(v.step), v.kind, mods, v.detail)
+    return table
+
+
+def _stuck_table(deadlock: dict[str, Any]) -> Table:
+    groups = deadlock["lgroups"]
+    table = Table(title=f"stuck L-groups at step {deadlock['step']} ({len(groups)})")
+    for col in ("L-main", "cell", "status", "phase", "flags", "children acknowledged"):
+        table.add_column(col)
+    for g in groups:
+        table.add_row(
+            str(g["module"]),
+            str(tuple(g["cell"])),
+            str(g["status"]),
+            str(g["phase"]),
+            str(g["flags"]),
+            str(g["children_acknowledged"]),
+        )
+    return table

@@ -1,0 +1,42 @@
+"""``robomotion trace``: commands on trace files (SPEC 8)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from robomotion_actors.replay import verify_trace
+from robomotion_actors.trace import TraceError
+
+from .common import FAILED, fail, one_line_json
+
+app = typer.Typer(help="Commands on trace files.", no_args_is_help=True)
+
+
+@app.command()
+def verify(
+    path: Annotated[Path, typer.Argument(help="A trace (JSON Lines) written by robomotion run.")],
+) -> None:
+    """Replay a trace against the move rules and the invariants; print the JSON summary.
+
+    Exit 0 if every move is legal, no invariant fails and the end metrics match the
+    replay; 1 if not (or if the file is not a well-formed trace); 2 if it cannot be read.
+    """
+    if not path.exists():
+        fail(f"{path}: no such trace file")
+    if path.is_dir():
+        fail(f"{path}: is a directory, not a trace file")
+    if not os.access(path, os.R_OK):
+        fail(f"{path}: cannot read the trace file (permission denied)")
+    try:
+        summary = verify_trace(path)
+    except TraceError as e:
+        fail(f"not a valid trace: {e}", FAILED)
+    except OSError as e:
+        fail(f"{path}: cannot read: {e.strerror or e}")
+    typer.echo(one_line_json(summary))
+    if not summary["ok"]:
+        raise typer.Exit(FAILED)
