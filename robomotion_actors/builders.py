@@ -38,7 +38,9 @@ def box(a: int, b: int, c: int) -> Layout:
         if v < 2 or v % 2:
             raise ValueError(f"box {name} must be an even number >= 2, got {v}")
     if a < 4:
-        raise ValueError(f"box length must be at least 4 (a tunnel needs a back and a front), got {a}")
+        raise ValueError(
+            f"box length must be at least 4 (a tunnel needs a back and a front), got {a}"
+        )
     cells: list[tuple[int, int, int]] = []
     roles: list[Role] = []
     for x in range(a):

@@ -24,7 +24,6 @@ from .trace import TraceWriter
 from .transport import Faults
 from .world import World
 
-
 MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
 
 

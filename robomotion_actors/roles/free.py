@@ -17,7 +17,9 @@ class Free(Role):
     __slots__ = ("order", "fwd", "side", "up", "face")
     name = "free"
 
-    def __init__(self, order: int = o.NONE, fwd: int = 0, side: int = 2, up: int = 4, face: int = 0):
+    def __init__(
+        self, order: int = o.NONE, fwd: int = 0, side: int = 2, up: int = 4, face: int = 0
+    ) -> None:
         self.order = order
         self.fwd = fwd
         self.side = side

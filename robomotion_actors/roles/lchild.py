@@ -96,7 +96,7 @@ class LChild(Role):
         status = self.status
         if dirty:
             ctx.watch(self.watched())
-        fwd, side, up = self.fwd, self.side, self.up
+        fwd = self.fwd
         behind = OPPOSITE[fwd]
         if status == o.BACKEND or status == o.BACKEND_CLEAR:
             direct(ctx, behind, self.behind_order(), dirty)

@@ -18,7 +18,7 @@ from ..lattice import DELTA, OPPOSITE
 from ..rules import PULL, PUSH
 from ..transport import FaultPolicy, Faults, InProcessTransport, Transport
 from ..world import World
-from .actor import ABORTED, DENIED, MOVED, PULLED, PUSHED, Module, Role
+from .actor import ABORTED, MOVED, PULLED, PUSHED, Module, Role
 from .context import Context
 
 TELL = int(Tag.TELL)

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 from protocols.messages import Tag
 
+from ..lattice import DELTA
+
 if TYPE_CHECKING:
     from .actor import Module, Role
     from .base import Runtime
@@ -20,11 +22,14 @@ if TYPE_CHECKING:
 class Context:
     """Bound by the runtime to the module whose turn it is."""
 
-    __slots__ = ("_rt", "_m")
+    __slots__ = ("_rt", "_m", "_pos", "_occ")
 
     def __init__(self, runtime: Runtime) -> None:
         self._rt = runtime
         self._m: Module = None  # type: ignore[assignment]
+        # The sensors' view: kept here only so that sensing is one lookup.
+        self._pos = runtime.world.pos
+        self._occ = runtime.world.occ
 
     # -- messages -----------------------------------------------------------------------
     def send(self, face: int, env: tuple) -> None:
@@ -54,7 +59,7 @@ class Context:
     # -- sensing ------------------------------------------------------------------------
     def touching(self, face: int) -> bool:
         """Does a module touch this module's ``face``?"""
-        return self._rt.authority.touching(self._m.id, face)
+        return self._pos[self._m.id] + DELTA[face] in self._occ
 
     def contact_changed(self, face: int) -> bool:
         """Did the contact on ``face`` change (a module came, left or was replaced)

@@ -4,9 +4,9 @@ The runtime resolves the physical link (which module touches the sender's face)
 and hands the transport ``(src, stamp, dest, face_in, envelope, due)``; the
 transport delivers it at step ``due`` or later through the ``deliver`` callback,
 which drops it if the link it was sent over broke meanwhile: the sender moved
-since (``stamp`` is its move count at sending) or the two no longer touch.  A transport for several hosts (Zenoh) batches the
-envelopes per destination host into msgpack frames and sends them on
-``flush()``, once a round.
+since (``stamp`` is its move count at sending) or the two no longer touch.
+A transport for several hosts (Zenoh) batches the envelopes per destination
+host into msgpack frames and sends them on ``flush()``, once a round.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ class Transport(ABC):
     def release(self, now: int) -> None:
         """Deliver everything due at or before step ``now``."""
 
-    def flush(self) -> None:
+    def flush(self) -> None:  # noqa: B027 - optional hook; in-process has nothing to flush
         """End of a round: push out anything batched (nothing to do in-process)."""
 
     @property
@@ -43,5 +43,5 @@ class Transport(ABC):
     def in_flight(self) -> int:
         """Envelopes accepted but not yet delivered."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - optional hook; in-process holds no resources
         """Release resources (network sessions)."""
