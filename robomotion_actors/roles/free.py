@@ -32,6 +32,7 @@ class Free(Role):
             if self.order == o.PUSH_ME and body[0] != o.PUSH_ME:
                 ctx.cancel(OPPOSITE[self.fwd], o.PUSH_REQUEST)
             self.order, self.fwd, self.side, self.up, self.face = body
+            ctx.watch(self.watched())
             ctx.stay_awake()
             return ()
         if kind == o.PUSH_REQUEST:
@@ -73,6 +74,22 @@ class Free(Role):
             self.order = o.NONE
         else:  # denied or aborted: try again
             ctx.stay_awake()
+        ctx.watch(self.watched())
+
+    def watched(self) -> int:
+        """The faces whose contact changes can make this order possible."""
+        code = self.order
+        fwd = self.fwd
+        behind = OPPOSITE[fwd]
+        if code == o.NONE:
+            return 0
+        if code == o.FORWARD or code == o.ENTER:
+            return 1 << fwd
+        if code == o.AHEAD:
+            return 1 << OPPOSITE[self.side] | 1 << OPPOSITE[self.up] | 1 << behind
+        if code == o.GOTO or code == o.GOTO_ENTER:
+            return 1 << self.face
+        return 1 << fwd | 1 << behind  # PUSH_ME, WAIT_PULL, FORWARD_PULL
 
     # -- acting -------------------------------------------------------------------------
     def on_tick(self, ctx):
