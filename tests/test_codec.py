@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import msgpack
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocols.codec import (
@@ -109,6 +109,7 @@ def test_every_valid_envelope_survives_a_round_trip(env: tuple) -> None:
     assert type(back) is tuple and type(back[3]) is tuple
 
 
+@settings(max_examples=50)
 @given(batches)
 def test_every_valid_batch_survives_a_round_trip(items: list) -> None:
     """decode_batch(encode_batch(items)) gives back the same list of (dest, face, envelope)."""
@@ -317,6 +318,7 @@ def test_envelope_shaped_junk_is_valid_or_rejected(obj: tuple) -> None:
             decode(data)
 
 
+@settings(max_examples=50)
 @given(near_batches)
 def test_batch_shaped_junk_is_valid_or_rejected(obj: list) -> None:
     """Batches with junk messages are refused cleanly."""

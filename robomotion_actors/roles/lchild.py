@@ -95,7 +95,8 @@ class LChild(Role):
         self.dirty = False
         status = self.status
         if dirty:
-            ctx.watch(self.watched())
+            # Arrivals matter (a module to direct); departures need no action.
+            ctx.watch(self.watched(), 0)
         fwd = self.fwd
         behind = OPPOSITE[fwd]
         if status == o.BACKEND or status == o.BACKEND_CLEAR:

@@ -57,8 +57,8 @@ class Module:
     """One actor.  ``mail`` holds ``(face, envelope)`` pairs."""
 
     __slots__ = (
-        "id", "role", "mail", "ep", "keep", "moved", "moves", "sensed", "watch", "req", "rank",
-        "queued", "ticks", "until",
+        "id", "role", "mail", "ep", "keep", "moved", "moves", "sensed", "watch", "watch_gone",
+        "req", "rank", "queued", "ticks", "until",
     )
 
     def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
@@ -70,7 +70,8 @@ class Module:
         self.moved = 0  # latest position event, delivered at the next turn
         self.moves = 0  # how many times it changed place (stamps the messages it sends)
         self.sensed = 0  # bit f set: the contact on face f changed since the last turn
-        self.watch = 0x3F  # faces whose contact changes wake the module
+        self.watch = 0x3F  # faces where a module arriving wakes this one
+        self.watch_gone = 0x3F  # faces where a module leaving wakes this one
         self.req = -1  # the turn (``ticks``) in which it last asked to move
         self.rank = rank  # place in the scheduling order
         self.queued = -1  # the step for which it is queued (-1: not queued)

@@ -192,7 +192,7 @@ class Runtime:
         if m.ep is not None:
             m.ep.cancel_all()
         m.role = role
-        m.watch = 0x3F  # a new role senses every face until it says otherwise
+        m.watch = m.watch_gone = 0x3F  # a new role senses every face until it says otherwise
         self.role_changes.append((m.id, role.name))
         role.on_start(self.ctx)
         m.keep = True
@@ -233,6 +233,7 @@ class Runtime:
         else:
             cells = (src, dst)
         for c in cells:
+            arrived = c in occ
             for f in _FACES:
                 nb = occ.get(c + DELTA[f])
                 if nb is not None:
@@ -242,7 +243,7 @@ class Runtime:
                     nm.sensed |= bit
                     if nm.ep is not None:
                         nm.ep.forget(face)  # another neighbour there now
-                    if nm.watch & bit:
+                    if (nm.watch if arrived else nm.watch_gone) & bit:
                         wake(nm)
 
     # -- figures --------------------------------------------------------------------------

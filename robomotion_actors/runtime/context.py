@@ -71,10 +71,13 @@ class Context:
         """Bit mask of the faces whose contact changed since the previous turn."""
         return self._m.sensed
 
-    def watch(self, faces: int) -> None:
-        """Only contact changes on these faces (a bit mask) give this module a turn;
-        changes on the others are still seen in :attr:`changes` at its next turn."""
-        self._m.watch = faces
+    def watch(self, faces: int, gone: int | None = None) -> None:
+        """Only a module arriving on one of ``faces`` (a bit mask), or leaving one
+        of ``gone`` (default: the same faces), gives this module a turn; the other
+        changes are still seen in :attr:`changes` at its next turn."""
+        m = self._m
+        m.watch = faces
+        m.watch_gone = faces if gone is None else gone
 
     def can_move(self, face: int, kind: str = "slide", b: int | None = None) -> bool:
         """Is this move possible now?"""
