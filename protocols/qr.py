@@ -49,7 +49,7 @@ def corr_start(origin: int) -> int:
 class Endpoint:
     """One module's question-reply state: outstanding questions and remembered replies."""
 
-    __slots__ = ("_corr", "_out", "_answered")
+    __slots__ = ("_corr", "_out", "_answered", "_faces")
 
     def __init__(self, origin: int = 0) -> None:
         self._corr = corr_start(origin)  # the next correlation id to use
@@ -57,6 +57,7 @@ class Endpoint:
         self._out: dict[Key, list[Any]] | None = None
         # (face, kind) -> the reply envelope last sent for a question on that face and kind
         self._answered: dict[Key, Envelope] | None = None
+        self._faces = 0  # bit f set: some reply on face f is remembered
 
     def __repr__(self) -> str:
         out = sorted(self._out) if self._out else []
@@ -206,6 +207,7 @@ class Endpoint:
         kind = env[1]
         corr = env[2]
         rep = (REPLY, kind, corr, tuple(body))
+        self._faces |= 1 << face
         answered = self._answered
         if answered is None:
             self._answered = {(face, kind): rep}
@@ -218,16 +220,18 @@ class Endpoint:
 
     def forget(self, face: int | None = None) -> None:
         """Drop the remembered replies on ``face`` (all faces if None), e.g. after a move."""
+        if face is None:
+            self._answered = None
+            self._faces = 0
+            return
+        bit = 1 << face
+        if not self._faces & bit:  # the common case, on every contact change: nothing to do
+            return
+        self._faces &= ~bit
         answered = self._answered
         if answered is None:
             return
-        if face is None:
-            self._answered = None
-            return
-        keys = [k for k in answered if k[0] == face]
-        if not keys:
-            return
-        for key in keys:
+        for key in [k for k in answered if k[0] == face]:
             del answered[key]
         if not answered:
             self._answered = None

@@ -22,7 +22,8 @@ from .actor import ABORTED, MOVED, PULLED, PUSHED, Module, Role
 from .context import Context
 
 TELL = int(Tag.TELL)
-_FACES = tuple(range(6))
+# For each neighbour of a changed cell: the offset to it, and its face that senses the cell.
+_SENSORS = tuple((DELTA[f], OPPOSITE[f], 1 << OPPOSITE[f]) for f in range(6))
 
 
 class Runtime:
@@ -234,12 +235,10 @@ class Runtime:
             cells = (src, dst)
         for c in cells:
             arrived = c in occ
-            for f in _FACES:
-                nb = occ.get(c + DELTA[f])
+            for delta, face, bit in _SENSORS:
+                nb = occ.get(c + delta)
                 if nb is not None:
                     nm = modules[nb]
-                    face = OPPOSITE[f]
-                    bit = 1 << face
                     nm.sensed |= bit
                     if nm.ep is not None:
                         nm.ep.forget(face)  # another neighbour there now
