@@ -49,7 +49,7 @@ def corr_start(origin: int) -> int:
 class Endpoint:
     """One module's question-reply state: outstanding questions and remembered replies."""
 
-    __slots__ = ("_corr", "_out", "_answered", "_faces")
+    __slots__ = ("_corr", "_out", "_answered", "remembered")
 
     def __init__(self, origin: int = 0) -> None:
         self._corr = corr_start(origin)  # the next correlation id to use
@@ -57,7 +57,8 @@ class Endpoint:
         self._out: dict[Key, list[Any]] | None = None
         # (face, kind) -> the reply envelope last sent for a question on that face and kind
         self._answered: dict[Key, Envelope] | None = None
-        self._faces = 0  # bit f set: some reply on face f is remembered
+        # Bit f set: some reply on face f is remembered (read it to skip a forget()).
+        self.remembered = 0
 
     def __repr__(self) -> str:
         out = sorted(self._out) if self._out else []
@@ -207,7 +208,7 @@ class Endpoint:
         kind = env[1]
         corr = env[2]
         rep = (REPLY, kind, corr, tuple(body))
-        self._faces |= 1 << face
+        self.remembered |= 1 << face
         answered = self._answered
         if answered is None:
             self._answered = {(face, kind): rep}
@@ -222,12 +223,12 @@ class Endpoint:
         """Drop the remembered replies on ``face`` (all faces if None), e.g. after a move."""
         if face is None:
             self._answered = None
-            self._faces = 0
+            self.remembered = 0
             return
         bit = 1 << face
-        if not self._faces & bit:  # the common case, on every contact change: nothing to do
+        if not self.remembered & bit:  # the common case, on every contact change
             return
-        self._faces &= ~bit
+        self.remembered &= ~bit
         answered = self._answered
         if answered is None:
             return

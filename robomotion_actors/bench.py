@@ -194,6 +194,44 @@ def flood_messages_without_correction(s: int) -> int:
     return links - (s**3 - 1)
 
 
+def bare_flood(size: int, *, seed: int = 0, latency: tuple[float, float] = (0.002, 0.0021)) -> dict:
+    """The same flood as a bare heap loop over flat lists (no actors, no
+    runtime): the floor that plain Python sets on this machine, for reference."""
+    s = size
+    n = s**3
+    lo, span = latency[0], latency[1] - latency[0]
+    rnd = stream(seed, "bench/bare-flood").random
+    strides = (s * s, -s * s, s, -s, 1, -1)  # index = x * s * s + y * s + z
+
+    def neighbours(i: int) -> list[int]:
+        x, y, z = i // (s * s), i // s % s, i % s
+        inside = (x < s - 1, x > 0, y < s - 1, y > 0, z < s - 1, z > 0)
+        return [i + d for d, ok in zip(strides, inside, strict=True) if ok]
+
+    started = time.perf_counter()
+    links = [neighbours(i) for i in range(n)]
+    dist = [1 << 30] * n
+    dist[0] = 0
+    heap = [(lo + span * rnd(), k, j, 0, 0) for k, j in enumerate(links[0])]
+    heapq.heapify(heap)
+    seq = len(heap)
+    delivered = 0
+    push, pop = heapq.heappush, heapq.heappop
+    while heap:
+        when, _, i, d, frm = pop(heap)
+        delivered += 1
+        d += 1
+        if d < dist[i]:
+            dist[i] = d
+            for j in links[i]:
+                if j != frm:
+                    push(heap, (when + lo + span * rnd(), seq, j, d, i))
+                    seq += 1
+    wall = time.perf_counter() - started
+    ok = all(dist[i] == i // (s * s) + i // s % s + i % s for i in range(n))
+    return {"messages_delivered": delivered, "wall_seconds": wall, "distances_ok": ok}
+
+
 def run_flood(
     size: int,
     *,
@@ -234,15 +272,18 @@ def flood_bench(
     seed: int = 0,
     latency: tuple[float, float] = (0.002, 0.0021),
     first_turns: bool = False,
+    reference: bool = False,
 ) -> dict[str, Any]:
     """The flood of :func:`run_flood`, its figures, and a check of the final
-    distances against the Manhattan distance from the corner."""
+    distances against the Manhattan distance from the corner.  With
+    ``reference``, also the same flood as a bare heap loop (:func:`bare_flood`),
+    run after the peak memory is read."""
     rt, timing = run_flood(size, seed=seed, latency=latency, first_turns=first_turns)
     world = rt.world
     wrong = sum(1 for m in rt.modules if m.role.dist != sum(unpack(world.pos[m.id])))
     improvements = sum(m.role.updates for m in rt.modules)
     wall, cpu = timing["wall_seconds"], timing["cpu_seconds"]
-    return {
+    result: dict[str, Any] = {
         "benchmark": "flood",
         "size": size,
         "modules": world.n,
@@ -264,6 +305,14 @@ def flood_bench(
         "wrong_distances": wrong,
         "peak_rss_bytes": peak_rss_bytes(),
     }
+    if reference:
+        bare = bare_flood(size, seed=seed, latency=latency)
+        result["bare_loop_messages"] = bare["messages_delivered"]
+        result["bare_loop_seconds"] = bare["wall_seconds"]
+        result["bare_loop_messages_per_second"] = (
+            bare["messages_delivered"] / bare["wall_seconds"] if bare["wall_seconds"] > 0 else 0.0
+        )
+    return result
 
 
 # -- authority and monitors ----------------------------------------------------------------
@@ -442,6 +491,7 @@ def cube_bench(
 __all__ = [
     "FloodRuntime",
     "authority_bench",
+    "bare_flood",
     "cube_bench",
     "flood_bench",
     "flood_messages_without_correction",

@@ -240,8 +240,9 @@ class Runtime:
                 if nb is not None:
                     nm = modules[nb]
                     nm.sensed |= bit
-                    if nm.ep is not None:
-                        nm.ep.forget(face)  # another neighbour there now
+                    ep = nm.ep
+                    if ep is not None and ep.remembered & bit:
+                        ep.forget(face)  # another neighbour there now
                     if (nm.watch if arrived else nm.watch_gone) & bit:
                         wake(nm)
 
