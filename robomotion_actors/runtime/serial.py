@@ -35,12 +35,14 @@ class SerialRuntime(Runtime):
 
     def wake(self, m: Module) -> None:
         t = self.t
-        if m.rank > self._rank and m.queued != t and m.until <= t:
-            m.queued = t
-            heapq.heappush(self._cur, m.rank)
-        elif m.queued != t + 1:
-            if m.until > t + 1:
-                return  # paused: its timer wakes it
+        if m.rank > self._rank:  # its turn in this iteration is still to come
+            if m.queued == t:
+                return
+            if m.until <= t:
+                m.queued = t
+                heapq.heappush(self._cur, m.rank)
+                return
+        if m.queued != t + 1 and m.until <= t + 1:  # (a paused module waits for its timer)
             m.queued = t + 1
             self._next.append(m.rank)
 
