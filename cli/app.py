@@ -1,7 +1,9 @@
 """The ``robomotion`` command.
 
 robomotion run [SCENARIO] [options]   one scenario, progress bar and summary table
+robomotion sweep [options]            the cube test over sizes x seeds x models: CSV and plots
 robomotion trace verify PATH          replay a trace against SPEC 2 and SPEC 3
+robomotion trace render PATH          a picture of a trace at one step; an HTML 3D replay
 robomotion bench ...                  benchmarks (``cli/bench.py``, loaded on use)
 """
 
@@ -11,7 +13,9 @@ import importlib
 
 import typer
 
+from . import render as render_cmd
 from . import run as run_cmd
+from . import sweep as sweep_cmd
 from . import trace as trace_cmd
 from .common import fail
 
@@ -23,6 +27,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.command("run")(run_cmd.run)
+app.command("sweep")(sweep_cmd.sweep)
+trace_cmd.app.command("render")(render_cmd.render)
 app.add_typer(trace_cmd.app, name="trace")
 
 

@@ -92,7 +92,7 @@ class Authority:
     @property
     def in_flight(self) -> int:
         """How many granted moves are still under way."""
-        return len(self._busy)
+        return sum(len(due) for due in self._due.values())
 
     # -- sensing ------------------------------------------------------------------------
     def touching(self, mid: int, face: int) -> bool:

@@ -50,7 +50,9 @@ class Role:
 
     def state(self) -> tuple:
         """The role's whole state as a flat tuple (for tests and the viewer)."""
-        return tuple(getattr(self, s) for s in self.__slots__)
+        mro = reversed(type(self).__mro__)
+        names = [s for cls in mro for s in cls.__dict__.get("__slots__", ())]
+        return tuple(getattr(self, s) for s in names)
 
 
 class Module:

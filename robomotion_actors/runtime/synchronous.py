@@ -37,10 +37,7 @@ class SynchronousRuntime(Runtime):
         self._timers.setdefault(m.until, []).append(m)
 
     def request_move(self, m: Module, face: int, kind: str, b: int | None) -> str | None:
-        why = self.authority.check(m.id, face, kind, b)
-        if why is not None:
-            m.moved = DENIED
-            return why
+        # Judged at the end of the round, against the moves granted before it.
         self._requests.append((m.id, face, kind, b))
         return None
 
