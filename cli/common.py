@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, NoReturn
 
 import typer
 from rich.console import Console
+
+from robomotion_actors.files import atomic_path
 
 USAGE = 2  # bad input: a missing or invalid file, a bad option value
 FAILED = 1  # the command ran and its answer is "no" (goal missed, illegal trace)
@@ -38,18 +38,10 @@ def output_path(path: str, what: str) -> Path:
 
 def write_json_atomically(path: Path, obj: Any) -> None:
     """Write ``obj`` as JSON to a temporary file beside ``path``, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8") as f:
             json.dump(obj, f, indent=2)
             f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.remove(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def one_line_json(obj: Any) -> str:

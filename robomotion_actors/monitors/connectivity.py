@@ -191,20 +191,9 @@ def _clusters(cells: set[int]) -> list[set[int]]:
     left = set(cells)
     out = []
     for start in sorted(cells):
-        if start not in left:
-            continue
-        left.discard(start)
-        part = {start}
-        stack = [start]
-        while stack:
-            u = stack.pop()
-            for d in DELTA:
-                v = u + d
-                if v in left:
-                    left.discard(v)
-                    part.add(v)
-                    stack.append(v)
-        out.append(part)
+        if start in left:
+            left.discard(start)
+            out.append(_flood(start, left))
     return out
 
 
@@ -213,19 +202,23 @@ def _components(occ: Mapping[int, int]) -> list[set[int]]:
     left = set(occ)
     out = []
     while left:
-        start = left.pop()
-        part = {start}
-        stack = [start]
-        while stack:
-            u = stack.pop()
-            for d in DELTA:
-                v = u + d
-                if v in left:
-                    left.discard(v)
-                    part.add(v)
-                    stack.append(v)
-        out.append(part)
+        out.append(_flood(left.pop(), left))
     return out
+
+
+def _flood(start: int, left: set[int]) -> set[int]:
+    """The cells of ``left`` face-connected to ``start`` (taken out of ``left``), with it."""
+    part = {start}
+    stack = [start]
+    while stack:
+        u = stack.pop()
+        for d in DELTA:
+            v = u + d
+            if v in left:
+                left.discard(v)
+                part.add(v)
+                stack.append(v)
+    return part
 
 
 # --- reference implementation -------------------------------------------------------------
