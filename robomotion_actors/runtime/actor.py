@@ -26,6 +26,11 @@ class Role:
 
     __slots__ = ()
     name = "role"
+    ticks = False  # does the role have an ``on_tick``? (set for each subclass)
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.ticks = cls.on_tick is not Role.on_tick
 
     def on_start(self, ctx: Context) -> None:
         """The module has just taken this role."""

@@ -57,6 +57,17 @@ class Runtime:
         self._capacity = self.faults.mailbox_capacity
         self.transport = transport or InProcessTransport()
         self.transport.bind(self.deliver)
+        # Hand envelopes straight to the transport unless a model times them itself.
+        self._direct = type(self)._post is Runtime._post
+        self._instant = (
+            self._direct
+            and self.latency == 0
+            and not self._lossy
+            and type(self.transport) is InProcessTransport
+            and not self.transport.encode
+        )
+        self._pos = world.pos
+        self._occ = world.occ
         self.retry_every = retry_every
         self.ctx = Context(self)
         self.t = 0
@@ -101,19 +112,25 @@ class Runtime:
     def send(self, m: Module, face: int, env: tuple) -> None:
         """The physical link: the envelope goes to the module touching ``face``."""
         self.sent += 1
-        dest = self.world.occ.get(self.world.pos[m.id] + DELTA[face])
+        dest = self._occ.get(self._pos[m.id] + DELTA[face])
         if dest is None:
             self.dropped += 1
             self.unroutable += 1
             return
         face_in = OPPOSITE[face]
-        if self._lossy:
+        if self._instant:
+            # In-process, no faults, no latency: it lands now, over a link that
+            # was just seen to hold.
+            self._land(self.modules[dest], face_in, env)
+        elif self._lossy:
             delays = self.policy.message_delays()  # type: ignore[union-attr]
             if not delays:
                 self.dropped += 1
                 return
             for d in delays:
                 self._post(m.id, m.moves, dest, face_in, env, d)
+        elif self._direct:
+            self.transport.send(m.id, m.moves, dest, face_in, env, self.t + self.latency)
         else:
             self._post(m.id, m.moves, dest, face_in, env, 0)
 
@@ -127,12 +144,16 @@ class Runtime:
         """Put an envelope in a mailbox (the transport's callback), if the link it
         was sent over still holds: the sender has not moved since, and it still
         touches the receiver through those faces."""
-        pos = self.world.pos
-        if self.modules[src].moves != stamp or pos[src] != pos[dest] + DELTA[face]:
+        pos = self._pos
+        modules = self.modules
+        if modules[src].moves != stamp or pos[src] != pos[dest] + DELTA[face]:
             self.dropped += 1
             self.link_broken += 1
             return
-        m = self.modules[dest]
+        self._land(modules[dest], face, env)
+
+    def _land(self, m: Module, face: int, env: tuple) -> None:
+        """The envelope reaches ``m``'s mailbox (unless it is full)."""
         mail = m.mail
         if mail is None:
             m.mail = mail = deque()
@@ -171,7 +192,9 @@ class Runtime:
                     m.role.on_tell(ctx, face, env[1], env[3])
                 else:
                     dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, send)
-        m.role.on_tick(ctx)
+        role = m.role
+        if role.ticks:
+            role.on_tick(ctx)
         m.sensed = 0
         ep = m.ep
         if ep is not None and ep.pending:

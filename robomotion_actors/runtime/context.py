@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from protocols.messages import Tag
+from protocols.messages import TELL
 
 from ..lattice import DELTA
 
@@ -38,7 +38,7 @@ class Context:
 
     def tell(self, face: int, kind: int, body: tuple = ()) -> None:
         """Send a one-way message on ``face``."""
-        self._rt.send(self._m, face, (Tag.TELL, kind, 0, body))
+        self._rt.send(self._m, face, (TELL, kind, 0, body))
 
     def ask(self, face: int, kind: int, body: tuple = ()) -> None:
         """Ask the neighbour on ``face``; repeated until ``on_reply`` or ``cancel``.
