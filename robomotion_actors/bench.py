@@ -27,7 +27,7 @@ from typing import Any
 
 from .authority import Authority
 from .builders import cube
-from .lattice import OPPOSITE, PX, PY, face_between, pack, unpack
+from .lattice import OFFSET, OPPOSITE, PX, PY, face_between, pack, unpack
 from .monitors import InvariantMonitor
 from .random_streams import stream
 from .roles.bench_roles import Flood, Relay
@@ -46,6 +46,8 @@ def ring(n: int) -> tuple[list[tuple[int, int, int]], list[int]]:
     ``n`` must be even (a lattice cycle is) and at least 4."""
     if n < 4 or n % 2:
         raise ValueError(f"a ring needs an even number of modules >= 4, got {n}")
+    if n // 4 + 1 >= OFFSET:
+        raise ValueError(f"a ring of {n} modules does not fit in the packed lattice")
     w = n // 4 + 1  # cells along x; the border of a w x h rectangle has 2(w + h) - 4 cells
     h = n // 2 + 2 - w
     cells = [(x, 0, 0) for x in range(w)]
@@ -105,8 +107,11 @@ def _relay_run(model: str, actors: int, messages: int, tokens: int, seed: int) -
     warm_delivered, warm_turns = rt.delivered, rt.turns
     steps = 1
     while rt.delivered < total:
+        before = rt.delivered
         rt.step()
         steps += 1
+        if rt.delivered == before:
+            raise RuntimeError(f"the relay stalled after {before} of {total} messages")
     cpu = time.process_time() - cpu0
     wall = time.perf_counter() - first
     delivered = rt.delivered - warm_delivered
@@ -139,11 +144,13 @@ def runtime_bench(
     top-level ones, the others' are under their model's name.  The first step,
     in which every actor takes its initial turn, is timed apart
     (``first_step_seconds``), so ``messages_per_second`` is the steady relay
-    rate."""
+    rate.  ``peak_rss_bytes`` is read after the runs and before the memory of
+    idle actors is measured with tracemalloc."""
     actors += actors % 2
     tokens = max(1, min(tokens, actors))
-    memory = idle_actor_bytes(actors, models[0])
     head, *others = (_relay_run(m, actors, messages, tokens, seed) for m in models)
+    peak = peak_rss_bytes()  # before tracemalloc, whose own bookkeeping is large
+    memory = idle_actor_bytes(actors, models[0])
     return {
         "benchmark": "runtime",
         "actors": actors,
@@ -152,7 +159,7 @@ def runtime_bench(
         "bytes_per_actor_after_mail": memory["bytes_per_actor_after_mail"],
         "idle_bytes": memory["bytes"],
         **{r["model"]: r for r in others},
-        "peak_rss_bytes": peak_rss_bytes(),
+        "peak_rss_bytes": peak,
     }
 
 
@@ -160,8 +167,7 @@ def runtime_bench(
 class FloodRuntime(AsynchronousRuntime):
     """The asynchronous model for the flood: a module acts as soon as a message
     reaches it (no clock period, no phase), there is no initial idle turn (the
-    source speaks from ``on_start``, as VisibleSim's ``startup``), and the time
-    of the latest event is kept through the clock hook."""
+    source speaks from ``on_start``, as VisibleSim's ``startup``)."""
 
     def __init__(self, *args, first_turns: bool = False, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -169,7 +175,6 @@ class FloodRuntime(AsynchronousRuntime):
         self._period = [0.0] * n
         self._next_ok = [0.0] * n
         self.first_turns = first_turns
-        self.last_event = 0.0
 
     def start(self) -> None:
         super().start()
@@ -177,9 +182,6 @@ class FloodRuntime(AsynchronousRuntime):
             self._heap = [e for e in self._heap if e[2] != TURN]
             heapq.heapify(self._heap)
             self._scheduled = bytearray(len(self.modules))
-
-    async def _wait_until(self, when: float) -> None:
-        self.last_event = when
 
     @property
     def events_left(self) -> int:
@@ -435,7 +437,12 @@ def authority_bench(
         "benchmark": "authority",
         **rate,
         "monitor": monitors,
+        # Medians: a mean also carries the garbage collector's occasional full
+        # passes, which cost more in a larger heap and land in some step or other.
         "monitor_cost_ratio_large_to_small": (
+            large["monitor_us_per_step_median"] / small["monitor_us_per_step_median"]
+        ),
+        "monitor_cost_ratio_of_means": (
             large["monitor_us_per_step_mean"] / small["monitor_us_per_step_mean"]
         ),
         "peak_rss_bytes": peak_rss_bytes(),

@@ -6,7 +6,6 @@ which costs about a microsecond a message and a hundred bytes an idle actor.
 
 from __future__ import annotations
 
-from collections import deque
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -61,7 +60,7 @@ class Role:
 
 
 class Module:
-    """One actor.  ``mail`` holds ``(face, envelope)`` pairs."""
+    """One actor.  ``mail`` holds ``(face, envelope)`` pairs, oldest first."""
 
     __slots__ = (
         "id", "role", "mail", "ep", "keep", "moved", "moves", "sensed", "watch", "watch_gone",
@@ -71,7 +70,7 @@ class Module:
     def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
         self.id = mid
         self.role = role
-        self.mail: deque | None = None
+        self.mail: list | None = None
         self.ep: Endpoint | None = None
         self.keep = False  # the role asked for another turn
         self.moved = 0  # latest position event, delivered at the next turn

@@ -29,6 +29,7 @@ TURN, MESSAGE = 0, 1
 class AsynchronousRuntime(Runtime):
     model = "asynchronous"
     latency = 0
+    realtime = False  # virtual time: events never wait for the clock
 
     def __init__(
         self,
@@ -48,6 +49,7 @@ class AsynchronousRuntime(Runtime):
         self._heap: list[tuple] = []
         self._seq = itertools.count()
         self.now = 0.0
+        self.last_event = 0.0  # the time of the latest event handled
 
     # -- clock ------------------------------------------------------------------------
     async def _wait_until(self, when: float) -> None:
@@ -59,11 +61,16 @@ class AsynchronousRuntime(Runtime):
     # -- scheduling -------------------------------------------------------------------
     def wake(self, m: Module) -> None:
         mid = m.id
-        if self._scheduled[mid]:
+        scheduled = self._scheduled
+        if scheduled[mid]:
             return
-        self._scheduled[mid] = 1
-        when = max(self._next_ok[mid], self.now, float(m.until))
-        self._push(when, TURN, mid)
+        scheduled[mid] = 1
+        when = self._next_ok[mid]
+        if when < self.now:
+            when = self.now
+        if when < m.until:
+            when = float(m.until)
+        heapq.heappush(self._heap, (when, next(self._seq), TURN, mid))
 
     def wake_later(self, m: Module) -> None:
         self.wake(m)
@@ -84,7 +91,10 @@ class AsynchronousRuntime(Runtime):
         self, src: int, stamp: int, dest: int, face_in: int, env: tuple, extra: int
     ) -> None:
         lat = self.lat_lo + (self.lat_hi - self.lat_lo) * self._lat.random()
-        self._push(self.now + lat + extra, MESSAGE, src, stamp, dest, face_in, env)
+        heapq.heappush(
+            self._heap,
+            (self.now + lat + extra, next(self._seq), MESSAGE, src, stamp, dest, face_in, env),
+        )
 
     async def advance(self) -> list[Move]:
         self.t = t = self.t + 1
@@ -93,19 +103,23 @@ class AsynchronousRuntime(Runtime):
         heap = self._heap
         modules = self.modules
         limit = float(t)
+        realtime = self.realtime
+        pop = heapq.heappop
+        scheduled, next_ok, period = self._scheduled, self._next_ok, self._period
+        turn, deliver = self.turn, self.deliver
         while heap and heap[0][0] <= limit:
-            event = heapq.heappop(heap)
+            event = pop(heap)
             when = event[0]
-            await self._wait_until(when)
-            self.now = when
+            if realtime:
+                await self._wait_until(when)
+            self.now = self.last_event = when
             if event[2] == TURN:
                 mid = event[3]
-                self._scheduled[mid] = 0
-                m = modules[mid]
-                self._next_ok[mid] = when + self._period[mid]
-                self.turn(m)
+                scheduled[mid] = 0
+                next_ok[mid] = when + period[mid]
+                turn(modules[mid])
             else:
-                self.transport.send(event[3], event[4], event[5], event[6], event[7], 0)
+                deliver(event[3], event[4], event[5], event[6], event[7])
         self.now = limit
         authority.end_step(t)
         return authority.moves
@@ -116,6 +130,7 @@ class WallClockRuntime(AsynchronousRuntime):
     ``seconds_per_step`` of wall time.  Not reproducible, by nature."""
 
     model = "asynchronous-wallclock"
+    realtime = True
 
     def __init__(self, *args, seconds_per_step: float = 0.01, **kwargs) -> None:
         super().__init__(*args, **kwargs)

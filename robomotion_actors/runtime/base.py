@@ -7,7 +7,6 @@ envelope is due, and how a move request reaches the authority.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Sequence
 
 from protocols.messages import Tag
@@ -156,7 +155,7 @@ class Runtime:
         """The envelope reaches ``m``'s mailbox (unless it is full)."""
         mail = m.mail
         if mail is None:
-            m.mail = mail = deque()
+            m.mail = mail = []
         elif self._capacity and len(mail) >= self._capacity:
             self.overflow += 1
             self.dropped += 1
@@ -186,12 +185,14 @@ class Runtime:
         mail = m.mail
         if mail:
             send = ctx.send
-            while mail:
-                face, env = mail.popleft()
+            # (A move during the loop clears the mailbox in place, which ends it:
+            # what was left was meant for the place the module left.)
+            for face, env in mail:
                 if env[0] == TELL:
                     m.role.on_tell(ctx, face, env[1], env[3])
                 else:
                     dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, send)
+            mail.clear()
         role = m.role
         if role.ticks:
             role.on_tick(ctx)
