@@ -181,11 +181,8 @@ class FloodRuntime(AsynchronousRuntime):
         if not self.first_turns:
             self._heap = [e for e in self._heap if e[2] != TURN]
             heapq.heapify(self._heap)
+            self._now_turns.clear()
             self._scheduled = bytearray(len(self.modules))
-
-    @property
-    def events_left(self) -> int:
-        return len(self._heap)
 
 
 def flood_messages_without_correction(s: int) -> int:

@@ -3,6 +3,7 @@ in the serial, synchronous and virtual-time asynchronous models."""
 
 from __future__ import annotations
 
+import heapq
 import json
 import os
 import subprocess
@@ -12,8 +13,10 @@ import textwrap
 import pytest
 
 from robomotion_actors.builders import cube
+from robomotion_actors.runtime import MODELS, AsynchronousRuntime
+from robomotion_actors.runtime.asynchronous import TURN
 from robomotion_actors.trace import read_trace, trace_hash
-from robomotion_actors.transport import InProcessTransport
+from robomotion_actors.transport import Faults, InProcessTransport
 
 SCENARIO = {"name": "cube4", "size": 4}
 
@@ -105,3 +108,67 @@ def test_every_model_replays_the_same_moves_step_for_step(model, simulate, tmp_p
 
     first, second = steps("x.jsonl"), steps("y.jsonl")
     assert first and first == second
+
+
+class _HeapOnly(AsynchronousRuntime):
+    """The asynchronous model as a plain discrete-event loop: every turn and message
+    goes through the ``(time, sequence)`` heap.  The reference for the runtime's
+    shortcuts (the queue of turns due now, the turn run straight after a message)."""
+
+    def wake(self, m) -> None:
+        if self._scheduled[m.id]:
+            return
+        self._scheduled[m.id] = 1
+        when = max(self._next_ok[m.id], self.now, float(m.until))
+        heapq.heappush(self._heap, (when, next(self._seq), TURN, m.id))
+
+    async def advance(self):
+        self.t = t = self.t + 1
+        self.authority.begin_step(t)
+        heap = self._heap
+        while heap and heap[0][0] <= t:
+            event = heapq.heappop(heap)
+            self.now = event[0]
+            if event[2] == TURN:
+                mid = event[3]
+                self._scheduled[mid] = 0
+                self._next_ok[mid] = self.now + self._period[mid]
+                self.turn(self.modules[mid])
+            else:
+                self.deliver(*event[3:])
+        self.now = float(t)
+        self.authority.end_step(t)
+        return self.authority.moves
+
+
+@pytest.mark.parametrize(
+    ("latency", "faults"),
+    [
+        ((0.05, 0.5), {}),
+        ((0.0, 0.0), {}),  # every message lands at the instant it is sent: ties everywhere
+        (
+            (0.0, 0.0),
+            {"drop": 0.2, "duplicate": 0.1, "delay_max": 2, "skip_turn": 0.2, "pause": 0.05,
+             "pause_max": 3},
+        ),
+        ((0.3, 0.3), {"drop": 0.1, "move_delay_max": 2}),
+    ],
+)
+def test_the_asynchronous_shortcuts_keep_the_plain_event_order(
+    latency, faults, simulate, tmp_path, monkeypatch
+):
+    """The asynchronous runtime gives the trace of the plain heap loop, byte for byte,
+    also when many events fall on one instant."""
+    options = {
+        "model": "asynchronous",
+        "seed": 3,
+        "goal": 3,
+        "faults": Faults(**faults),
+        "runtime_options": {"latency": latency},
+    }
+    _, fast = simulate(cube(4), trace_path=str(tmp_path / "fast.jsonl"), **options)
+    monkeypatch.setitem(MODELS, "asynchronous", _HeapOnly)
+    sim, plain = simulate(cube(4), trace_path=str(tmp_path / "plain.jsonl"), **options)
+    assert type(sim.runtime) is _HeapOnly
+    assert fast.metrics["steps"] == plain.metrics["steps"]
+    assert trace_hash(tmp_path / "fast.jsonl") == trace_hash(tmp_path / "plain.jsonl")

@@ -5,7 +5,11 @@ from the seed, and a random phase); messages take a latency drawn from a
 distribution; a granted move takes effect at the end of the step in which its
 duration runs out.  In virtual time this is a discrete-event simulation, with
 events kept in a heap keyed ``(time, sequence)`` so equal-time events always come
-out in the same order.  :class:`WallClockRuntime` runs the same events against
+out in the same order.  A turn due at the present instant (a module woken by a
+message, say) skips the heap: it waits in a first-in first-out queue, which
+gives exactly the heap's order (it runs before any later event and after any
+event of the same instant scheduled before it) at a fraction of the cost.
+:class:`WallClockRuntime` runs the same events against
 the asyncio loop's clock.
 
 Time step ``t`` is the virtual interval ``(t - 1, t]``; the invariants are
@@ -17,6 +21,7 @@ from __future__ import annotations
 import asyncio
 import heapq
 import itertools
+from collections import deque
 
 from ..authority import Move
 from ..random_streams import stream
@@ -47,6 +52,7 @@ class AsynchronousRuntime(Runtime):
         self._scheduled = bytearray(n)
         self._lat = stream(self.seed, "schedule/latency")
         self._heap: list[tuple] = []
+        self._now_turns: deque[tuple[int, int]] = deque()  # (sequence, module) due at ``now``
         self._seq = itertools.count()
         self.now = 0.0
         self.last_event = 0.0  # the time of the latest event handled
@@ -66,14 +72,23 @@ class AsynchronousRuntime(Runtime):
             return
         scheduled[mid] = 1
         when = self._next_ok[mid]
-        if when < self.now:
-            when = self.now
+        now = self.now
+        if when <= now and m.until <= now:
+            self._now_turns.append((next(self._seq), mid))
+            return
+        if when < now:
+            when = now
         if when < m.until:
             when = float(m.until)
         heapq.heappush(self._heap, (when, next(self._seq), TURN, mid))
 
     def wake_later(self, m: Module) -> None:
         self.wake(m)
+
+    @property
+    def events_left(self) -> int:
+        """Turns and messages still scheduled."""
+        return len(self._heap) + len(self._now_turns)
 
     def pause(self, m: Module, steps: int) -> None:
         m.until = self.t + steps
@@ -101,13 +116,25 @@ class AsynchronousRuntime(Runtime):
         authority = self.authority
         authority.begin_step(t)
         heap = self._heap
+        fifo = self._now_turns
         modules = self.modules
         limit = float(t)
         realtime = self.realtime
-        pop = heapq.heappop
+        pop, popleft = heapq.heappop, fifo.popleft
         scheduled, next_ok, period = self._scheduled, self._next_ok, self._period
-        turn, deliver = self.turn, self.deliver
-        while heap and heap[0][0] <= limit:
+        turn, accept, wake = self.turn, self.accept, self.wake
+        while True:
+            if fifo:
+                # A turn due now, unless the heap holds an event of this same
+                # instant that was scheduled before it.
+                if not heap or heap[0][0] != self.now or heap[0][1] > fifo[0][0]:
+                    mid = popleft()[1]
+                    scheduled[mid] = 0
+                    next_ok[mid] = self.now + period[mid]
+                    turn(modules[mid])
+                    continue
+            elif not heap or heap[0][0] > limit:
+                break
             event = pop(heap)
             when = event[0]
             if realtime:
@@ -119,7 +146,23 @@ class AsynchronousRuntime(Runtime):
                 next_ok[mid] = when + period[mid]
                 turn(modules[mid])
             else:
-                deliver(event[3], event[4], event[5], event[6], event[7])
+                m = accept(event[3], event[4], event[5], event[6], event[7])
+                if m is None:
+                    continue
+                mid = m.id
+                if scheduled[mid]:
+                    continue
+                if (
+                    not fifo
+                    and next_ok[mid] <= when
+                    and m.until <= when
+                    and (not heap or heap[0][0] != when)
+                ):
+                    # Its turn is due now and nothing else is: the next event.
+                    next_ok[mid] = when + period[mid]
+                    turn(m)
+                else:
+                    wake(m)
         self.now = limit
         authority.end_step(t)
         return authority.moves

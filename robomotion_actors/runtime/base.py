@@ -120,7 +120,9 @@ class Runtime:
         if self._instant:
             # In-process, no faults, no latency: it lands now, over a link that
             # was just seen to hold.
-            self._land(self.modules[dest], face_in, env)
+            m = self.modules[dest]
+            if self._land(m, face_in, env):
+                self.wake(m)
         elif self._lossy:
             delays = self.policy.message_delays()  # type: ignore[union-attr]
             if not delays:
@@ -143,26 +145,37 @@ class Runtime:
         """Put an envelope in a mailbox (the transport's callback), if the link it
         was sent over still holds: the sender has not moved since, and it still
         touches the receiver through those faces."""
+        m = self.accept(src, stamp, dest, face, env)
+        if m is not None:
+            self.wake(m)
+
+    def accept(self, src: int, stamp: int, dest: int, face: int, env: tuple) -> Module | None:
+        """:meth:`deliver` without the wake-up: the receiver if the envelope
+        landed, else ``None`` (counted as dropped)."""
         pos = self._pos
         modules = self.modules
         if modules[src].moves != stamp or pos[src] != pos[dest] + DELTA[face]:
             self.dropped += 1
             self.link_broken += 1
-            return
-        self._land(modules[dest], face, env)
+            return None
+        m = modules[dest]
+        if self._land(m, face, env):
+            return m
+        return None
 
-    def _land(self, m: Module, face: int, env: tuple) -> None:
-        """The envelope reaches ``m``'s mailbox (unless it is full)."""
+    def _land(self, m: Module, face: int, env: tuple) -> bool:
+        """The envelope reaches ``m``'s mailbox, unless it is full; ``m`` is not
+        woken here."""
         mail = m.mail
         if mail is None:
             m.mail = mail = []
         elif self._capacity and len(mail) >= self._capacity:
             self.overflow += 1
             self.dropped += 1
-            return
+            return False
         mail.append((face, env))
         self.delivered += 1
-        self.wake(m)
+        return True
 
     # -- turns ----------------------------------------------------------------------------
     def turn(self, m: Module) -> None:
