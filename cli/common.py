@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -22,6 +23,16 @@ def fail(message: str, code: int = USAGE) -> NoReturn:
     """Print ``robomotion: message`` on stderr (one line, no traceback) and exit."""
     err.print(f"robomotion: {message}", markup=False, soft_wrap=True)
     raise typer.Exit(code)
+
+
+def check_trace_file(path: Path) -> None:
+    """Fail (exit 2) unless ``path`` is a readable file."""
+    if not path.exists():
+        fail(f"{path}: no such trace file")
+    if path.is_dir():
+        fail(f"{path}: is a directory, not a trace file")
+    if not os.access(path, os.R_OK):
+        fail(f"{path}: cannot read the trace file (permission denied)")
 
 
 def output_path(path: str, what: str) -> Path:

@@ -9,11 +9,11 @@ from typing import Annotated
 
 import typer
 
+from robomotion_actors.files import atomic_path
 from robomotion_actors.render import AZIM, ELEV, load_replay, render_html, render_png
-from robomotion_actors.sweep import atomic_path
 from robomotion_actors.trace import TraceError
 
-from .common import fail, out, output_path
+from .common import check_trace_file, fail, out, output_path
 
 
 def render(
@@ -40,12 +40,7 @@ def render(
 
     Exit 0 when written; 2 if the trace is missing or invalid, or the step is not in it.
     """
-    if not path.exists():
-        fail(f"{path}: no such trace file")
-    if path.is_dir():
-        fail(f"{path}: is a directory, not a trace file")
-    if not os.access(path, os.R_OK):
-        fail(f"{path}: cannot read the trace file (permission denied)")
+    check_trace_file(path)
     if step is not None and step < 0:
         fail(f"--step: must be a step number >= 0, got {step}")
     try:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated
 
@@ -11,7 +10,7 @@ import typer
 from robomotion_actors.replay import verify_trace
 from robomotion_actors.trace import TraceError
 
-from .common import FAILED, fail, one_line_json
+from .common import FAILED, check_trace_file, fail, one_line_json
 
 app = typer.Typer(help="Commands on trace files.", no_args_is_help=True)
 
@@ -25,12 +24,7 @@ def verify(
     Exit 0 if every move is legal, no invariant fails and the end metrics match the
     replay; 1 if not (or if the file is not a well-formed trace); 2 if it cannot be read.
     """
-    if not path.exists():
-        fail(f"{path}: no such trace file")
-    if path.is_dir():
-        fail(f"{path}: is a directory, not a trace file")
-    if not os.access(path, os.R_OK):
-        fail(f"{path}: cannot read the trace file (permission denied)")
+    check_trace_file(path)
     try:
         summary = verify_trace(path)
     except TraceError as e:
