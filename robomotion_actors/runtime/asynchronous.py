@@ -19,9 +19,9 @@ checked on the configuration at the end of each step.
 from __future__ import annotations
 
 import asyncio
-import heapq
 import itertools
 from collections import deque
+from heapq import heappop, heappush
 
 from ..authority import Move
 from ..random_streams import stream
@@ -62,7 +62,7 @@ class AsynchronousRuntime(Runtime):
         """Virtual time: nothing to wait for."""
 
     def _push(self, when: float, *event) -> None:
-        heapq.heappush(self._heap, (when, next(self._seq), *event))
+        heappush(self._heap, (when, next(self._seq), *event))
 
     # -- scheduling -------------------------------------------------------------------
     def wake(self, m: Module) -> None:
@@ -80,7 +80,7 @@ class AsynchronousRuntime(Runtime):
             when = now
         if when < m.until:
             when = float(m.until)
-        heapq.heappush(self._heap, (when, next(self._seq), TURN, mid))
+        heappush(self._heap, (when, next(self._seq), TURN, mid))
 
     def wake_later(self, m: Module) -> None:
         self.wake(m)
@@ -106,7 +106,7 @@ class AsynchronousRuntime(Runtime):
         self, src: int, stamp: int, dest: int, face_in: int, env: tuple, extra: int
     ) -> None:
         lat = self.lat_lo + (self.lat_hi - self.lat_lo) * self._lat.random()
-        heapq.heappush(
+        heappush(
             self._heap,
             (self.now + lat + extra, next(self._seq), MESSAGE, src, stamp, dest, face_in, env),
         )
@@ -115,57 +115,72 @@ class AsynchronousRuntime(Runtime):
         self.t = t = self.t + 1
         authority = self.authority
         authority.begin_step(t)
+        limit = float(t)
+        event = self._run(limit)
+        while event is not None:  # (wall-clock time only) wait for the event's time
+            await self._wait_until(event[0])
+            self._handle(event)
+            event = self._run(limit)
+        self.now = limit
+        authority.end_step(t)
+        return authority.moves
+
+    def _run(self, limit: float) -> tuple | None:
+        """Handle the events due up to ``limit``, in order.  In virtual time all of
+        them (returns ``None``); in wall-clock time, return the next event from
+        the heap instead of handling it, for :meth:`advance` to wait for its time."""
         heap = self._heap
         fifo = self._now_turns
         modules = self.modules
-        limit = float(t)
         realtime = self.realtime
-        pop, popleft = heapq.heappop, fifo.popleft
         scheduled, next_ok, period = self._scheduled, self._next_ok, self._period
-        turn, accept, wake = self.turn, self.accept, self.wake
         while True:
             if fifo:
                 # A turn due now, unless the heap holds an event of this same
                 # instant that was scheduled before it.
                 if not heap or heap[0][0] != self.now or heap[0][1] > fifo[0][0]:
-                    mid = popleft()[1]
+                    mid = fifo.popleft()[1]
                     scheduled[mid] = 0
                     next_ok[mid] = self.now + period[mid]
-                    turn(modules[mid])
+                    self.turn(modules[mid])
                     continue
             elif not heap or heap[0][0] > limit:
-                break
-            event = pop(heap)
-            when = event[0]
+                return None
+            event = heappop(heap)
             if realtime:
-                await self._wait_until(when)
-            self.now = self.last_event = when
-            if event[2] == TURN:
-                mid = event[3]
-                scheduled[mid] = 0
-                next_ok[mid] = when + period[mid]
-                turn(modules[mid])
-            else:
-                m = accept(event[3], event[4], event[5], event[6], event[7])
-                if m is None:
-                    continue
-                mid = m.id
-                if scheduled[mid]:
-                    continue
-                if (
-                    not fifo
-                    and next_ok[mid] <= when
-                    and m.until <= when
-                    and (not heap or heap[0][0] != when)
-                ):
-                    # Its turn is due now and nothing else is: the next event.
-                    next_ok[mid] = when + period[mid]
-                    turn(m)
-                else:
-                    wake(m)
-        self.now = limit
-        authority.end_step(t)
-        return authority.moves
+                return event
+            self._handle(event)
+
+    def _handle(self, event: tuple) -> None:
+        """One event popped from the heap: a turn, or a message (and, if nothing
+        else is due now, the receiver's turn straight after it)."""
+        when = event[0]
+        self.now = self.last_event = when
+        scheduled, next_ok, period = self._scheduled, self._next_ok, self._period
+        if event[2] == TURN:
+            mid = event[3]
+            scheduled[mid] = 0
+            next_ok[mid] = when + period[mid]
+            self.turn(self.modules[mid])
+            return
+        m = self.accept(event[3], event[4], event[5], event[6], event[7])
+        if m is None:
+            return
+        mid = m.id
+        if scheduled[mid]:
+            return
+        heap = self._heap
+        if (
+            not self._now_turns
+            and next_ok[mid] <= when
+            and m.until <= when
+            and (not heap or heap[0][0] != when)
+        ):
+            # Its turn is due now and nothing else is: the next event.
+            next_ok[mid] = when + period[mid]
+            self.turn(m)
+        else:
+            self.wake(m)
 
 
 class WallClockRuntime(AsynchronousRuntime):

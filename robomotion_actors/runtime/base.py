@@ -57,7 +57,8 @@ class Runtime:
         self.transport = transport or InProcessTransport()
         self.transport.bind(self.deliver)
         # Hand envelopes straight to the transport unless a model times them itself.
-        self._direct = type(self)._post is Runtime._post
+        # (Through the class dict: compiled, ``Runtime._post`` would be the C method.)
+        self._direct = type(self)._post is Runtime.__dict__["_post"]
         self._instant = (
             self._direct
             and self.latency == 0

@@ -9,7 +9,7 @@ their turn would do nothing, so skipping them changes no outcome.
 
 from __future__ import annotations
 
-import heapq
+from heapq import heapify, heappop, heappush
 
 from ..authority import Move
 from ..random_streams import stream
@@ -40,7 +40,7 @@ class SerialRuntime(Runtime):
                 return
             if m.until <= t:
                 m.queued = t
-                heapq.heappush(self._cur, m.rank)
+                heappush(self._cur, m.rank)
                 return
         if m.queued != t + 1 and m.until <= t + 1:  # (a paused module waits for its timer)
             m.queued = t + 1
@@ -67,19 +67,17 @@ class SerialRuntime(Runtime):
         self._next = []
         for r in cur:
             self.by_rank[r].queued = t
-        heapq.heapify(cur)
+        heapify(cur)
         self._cur = cur
         self.authority.begin_step(t)
         self.transport.release(t)
         for m in self._timers.pop(t, ()):
             self.wake(m)
         by_rank = self.by_rank
-        turn = self.turn
-        pop = heapq.heappop
         while cur:
-            r = pop(cur)
+            r = heappop(cur)
             self._rank = r
-            turn(by_rank[r])
+            self.turn(by_rank[r])
         self._rank = len(self.modules)
         self.authority.end_step(t)
         return self.authority.moves

@@ -52,11 +52,10 @@ class SynchronousRuntime(Runtime):
             self._awake.add(m.id)
         awake, self._awake = sorted(self._awake), set()
         modules = self.modules
-        turn = self.turn
         for mid in awake:
             m = modules[mid]
             if m.until <= t:
-                turn(m)
+                self.turn(m)
             else:
                 self._awake.add(mid)
         self._resolve()

@@ -1,0 +1,37 @@
+# Cython declarations for base.py (read only when the runtime is compiled).
+
+cimport cython
+
+from .actor cimport Module
+from .context cimport Context
+
+
+cdef class Runtime:
+    cdef public object world, seed, authority, faults, policy, transport, _capacity, retry_every
+    cdef public list modules, _pos, role_changes
+    cdef public dict _occ
+    cdef public bint _lossy, _direct, _instant
+    cdef public Context ctx
+    cdef public long long t
+    cdef public long long sent, delivered, dropped, unroutable, overflow, link_broken, stale, turns
+
+    cpdef wake(self, Module m)
+    cpdef request_move(self, Module m, int face, kind, b)
+    cpdef endpoint(self, Module m)
+    @cython.locals(face_in=int)
+    cpdef send(self, Module m, int face, env)
+    cpdef _post(self, src, stamp, dest, face_in, env, extra)
+    cpdef deliver(self, src, stamp, dest, face, env)
+    @cython.locals(pos=list, m=Module)
+    cpdef accept(self, Py_ssize_t src, long long stamp, Py_ssize_t dest, int face, env)
+    @cython.locals(mail=list)
+    cpdef bint _land(self, Module m, int face, env) except -1
+    @cython.locals(ctx=Context, mail=list, how=cython.longlong)
+    cpdef turn(self, Module m)
+    cpdef wake_later(self, Module m)
+    cpdef pause(self, Module m, steps)
+    cpdef switch_role(self, Module m, role)
+    @cython.locals(m=Module)
+    cpdef _notify(self, Py_ssize_t mid, int how)
+    @cython.locals(nm=Module, modules=list, occ=dict, arrived=bint, bit=cython.longlong)
+    cpdef _on_move(self, move)

@@ -1,0 +1,14 @@
+# Cython declarations for context.py (read only when the runtime is compiled).
+
+from .actor cimport Module
+from .base cimport Runtime
+
+
+cdef class Context:
+    cdef public Runtime _rt
+    cdef public Module _m
+    cdef public list _pos
+    cdef public dict _occ
+
+    # Its methods stay ``def``: roles call them from Python, and ``ctx.send`` is
+    # handed around as a bound method.
