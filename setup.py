@@ -23,6 +23,7 @@ COMPILED = [
     "robomotion_actors.runtime.serial",
     "robomotion_actors.runtime.synchronous",
     "robomotion_actors.runtime.asynchronous",
+    "robomotion_actors.transport.inprocess",
 ]
 
 DIRECTIVES = {
@@ -61,7 +62,7 @@ def extensions() -> list[Extension]:
         print("warning: Cython not found; using pure Python", file=sys.stderr)
         return []
     # IEEE arithmetic exactly as CPython does it: no fused multiply-add.
-    flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off"]
+    flags = [] if sys.platform == "win32" else ["-ffp-contract=off"]
     exts = [
         Extension(name, [name.replace(".", "/") + ".py"], extra_compile_args=flags, optional=True)
         for name in COMPILED

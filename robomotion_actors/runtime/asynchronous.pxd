@@ -18,10 +18,10 @@ cdef class AsynchronousRuntime(Runtime):
     cpdef pause(self, Module m, steps)
     cpdef request_move(self, Module m, int face, kind, b)
     @cython.locals(lat=cython.double)
-    cpdef _post(self, src, stamp, dest, face_in, env, extra)
+    cpdef _post(self, src, stamp, dest, face_in, env, long long extra)
     @cython.locals(heap=list, modules=list, scheduled=bytearray, next_ok=list, period=list,
                    mid=Py_ssize_t, m=Module, realtime=bint)
-    cpdef _run(self, double limit)
-    @cython.locals(when=cython.double, mid=Py_ssize_t, m=Module, scheduled=bytearray,
+    cpdef _run(self, limit)
+    @cython.locals(mid=Py_ssize_t, m=Module, scheduled=bytearray,
                    next_ok=list, period=list, heap=list)
     cpdef _handle(self, event)

@@ -20,9 +20,9 @@ cdef class Runtime:
     cpdef endpoint(self, Module m)
     @cython.locals(face_in=int)
     cpdef send(self, Module m, int face, env)
-    cpdef _post(self, src, stamp, dest, face_in, env, extra)
+    cpdef _post(self, src, stamp, dest, face_in, env, long long extra)
     cpdef deliver(self, src, stamp, dest, face, env)
-    @cython.locals(pos=list, m=Module)
+    @cython.locals(pos=list, modules=list, sender=Module, m=Module)
     cpdef accept(self, Py_ssize_t src, long long stamp, Py_ssize_t dest, int face, env)
     @cython.locals(mail=list)
     cpdef bint _land(self, Module m, int face, env) except -1

@@ -155,7 +155,8 @@ class Runtime:
         landed, else ``None`` (counted as dropped)."""
         pos = self._pos
         modules = self.modules
-        if modules[src].moves != stamp or pos[src] != pos[dest] + DELTA[face]:
+        sender = modules[src]
+        if sender.moves != stamp or pos[src] != pos[dest] + DELTA[face]:
             self.dropped += 1
             self.link_broken += 1
             return None
