@@ -24,6 +24,7 @@ COMPILED = [
     "robomotion_actors.runtime.synchronous",
     "robomotion_actors.runtime.asynchronous",
     "robomotion_actors.transport.inprocess",
+    "protocols.qr",
 ]
 
 DIRECTIVES = {
@@ -34,23 +35,35 @@ DIRECTIVES = {
 
 
 class OptionalBuildExt(build_ext):
-    """Build what compiles; warn and fall back to pure Python for the rest."""
+    """Build the compiled modules, all or none (they import each other's
+    types): if one fails, warn, remove the others and fall back to pure Python."""
 
     def run(self) -> None:
         try:
             super().run()
-        except Exception as exc:  # no compiler at all
-            self._warn(f"compiled runtime not built ({exc}); using pure Python")
+        except Exception as exc:  # e.g. no compiler at all
+            self._fall_back(f"{exc}")
+        if getattr(self, "_failed", False):
+            self._fall_back("see above")
 
     def build_extension(self, ext: Extension) -> None:
+        if getattr(self, "_failed", False):
+            return
         try:
             super().build_extension(ext)
         except Exception as exc:
-            self._warn(f"{ext.name} not compiled ({exc}); using pure Python")
+            self._fall_back(f"{ext.name}: {exc}")
 
-    @staticmethod
-    def _warn(message: str) -> None:
-        print(f"warning: {message}", file=sys.stderr)
+    def _fall_back(self, why: str) -> None:
+        self._failed = True
+        inplace = self.inplace
+        for self.inplace in (0, 1):  # the build directory and the source tree
+            for ext in self.extensions:
+                path = self.get_ext_fullpath(ext.name)
+                if os.path.exists(path):
+                    os.remove(path)
+        self.inplace = inplace
+        print(f"warning: compiled runtime not built ({why}); using pure Python", file=sys.stderr)
 
 
 def extensions() -> list[Extension]:
@@ -64,7 +77,7 @@ def extensions() -> list[Extension]:
     # IEEE arithmetic exactly as CPython does it: no fused multiply-add.
     flags = [] if sys.platform == "win32" else ["-ffp-contract=off"]
     exts = [
-        Extension(name, [name.replace(".", "/") + ".py"], extra_compile_args=flags, optional=True)
+        Extension(name, [name.replace(".", "/") + ".py"], extra_compile_args=flags)
         for name in COMPILED
     ]
     return cythonize(exts, compiler_directives=DIRECTIVES, build_dir="build/cython", quiet=True)

@@ -1,9 +1,12 @@
 # Cython declarations for actor.py (read only when the runtime is compiled).
 
+from protocols.qr cimport Endpoint
+
+
 cdef class Module:
     cdef public long long id
     cdef public object role
     cdef public list mail
-    cdef public object ep
+    cdef public Endpoint ep
     cdef public bint keep
     cdef public long long moved, moves, sensed, watch, watch_gone, req, rank, queued, ticks, until

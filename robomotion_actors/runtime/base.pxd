@@ -2,6 +2,8 @@
 
 cimport cython
 
+from protocols.qr cimport Endpoint
+
 from .actor cimport Module
 from .context cimport Context
 
@@ -17,6 +19,7 @@ cdef class Runtime:
 
     cpdef wake(self, Module m)
     cpdef request_move(self, Module m, int face, kind, b)
+    @cython.locals(ep=Endpoint)
     cpdef endpoint(self, Module m)
     @cython.locals(face_in=int)
     cpdef send(self, Module m, int face, env)
@@ -26,12 +29,13 @@ cdef class Runtime:
     cpdef accept(self, Py_ssize_t src, long long stamp, Py_ssize_t dest, int face, env)
     @cython.locals(mail=list)
     cpdef bint _land(self, Module m, int face, env) except -1
-    @cython.locals(ctx=Context, mail=list, how=cython.longlong)
+    @cython.locals(ctx=Context, mail=list, how=cython.longlong, ep=Endpoint)
     cpdef turn(self, Module m)
     cpdef wake_later(self, Module m)
     cpdef pause(self, Module m, steps)
     cpdef switch_role(self, Module m, role)
     @cython.locals(m=Module)
     cpdef _notify(self, Py_ssize_t mid, int how)
-    @cython.locals(nm=Module, modules=list, occ=dict, arrived=bint, bit=cython.longlong)
+    @cython.locals(nm=Module, modules=list, occ=dict, arrived=bint, bit=cython.longlong,
+                   ep=Endpoint)
     cpdef _on_move(self, move)

@@ -1,0 +1,17 @@
+# Cython declarations for qr.py (read only when it is compiled).
+
+cdef class Endpoint:
+    cdef public object _corr
+    cdef public dict _out, _answered
+    cdef public long long remembered
+
+    cpdef cancel_all(self)
+    cpdef list due(self, tick, retry_every=*)
+    cpdef match_reply(self, face, env)
+    cpdef cached_reply(self, face, env)
+    cpdef bint stale(self, face, env) except -1
+    cpdef answer(self, face, env, body)
+    cpdef forget(self, face=*)
+
+
+cpdef dispatch(Endpoint ep, role, ctx, face, env, send)
