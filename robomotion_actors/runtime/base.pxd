@@ -9,6 +9,9 @@ from .context cimport Context
 
 
 cdef class Runtime:
+    # Like a plain class: other attributes can be set on a runtime, and weakly referenced.
+    cdef dict __dict__
+    cdef object __weakref__
     cdef public object world, seed, authority, faults, policy, transport, _capacity, retry_every
     cdef public list modules, _pos, role_changes
     cdef public dict _occ
