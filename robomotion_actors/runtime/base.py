@@ -199,14 +199,13 @@ class Runtime:
             m.role.on_moved(ctx, how)
         mail = m.mail
         if mail:
-            send = ctx.send
             # (A move during the loop clears the mailbox in place, which ends it:
             # what was left was meant for the place the module left.)
             for face, env in mail:
                 if env[0] == TELL:
                     m.role.on_tell(ctx, face, env[1], env[3])
                 else:
-                    dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, send)
+                    dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, ctx.send)
             mail.clear()
         role = m.role
         if role.ticks:
