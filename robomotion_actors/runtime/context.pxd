@@ -10,5 +10,6 @@ cdef class Context:
     cdef public list _pos
     cdef public dict _occ
 
-    # Its methods stay ``def``: roles call them from Python, and ``ctx.send`` is
-    # handed around as a bound method.
+    # ``send`` stays ``def``: it is handed around as a bound method.
+    cpdef tell(self, int face, kind, body=*)
+    cpdef bint touching(self, int face) except -1
