@@ -39,22 +39,23 @@ class OptionalBuildExt(build_ext):
     types): if one fails, warn, remove the others and fall back to pure Python."""
 
     def run(self) -> None:
+        self._failed = False
         try:
             super().run()
         except Exception as exc:  # e.g. no compiler at all
             self._fall_back(f"{exc}")
-        if getattr(self, "_failed", False):
-            self._fall_back("see above")
+        if self._failed:  # (the in-place copy may have put some back)
+            self._fall_back(None)
 
     def build_extension(self, ext: Extension) -> None:
-        if getattr(self, "_failed", False):
+        if self._failed:
             return
         try:
             super().build_extension(ext)
         except Exception as exc:
             self._fall_back(f"{ext.name}: {exc}")
 
-    def _fall_back(self, why: str) -> None:
+    def _fall_back(self, why: str | None) -> None:
         self._failed = True
         inplace = self.inplace
         for self.inplace in (0, 1):  # the build directory and the source tree
@@ -63,7 +64,8 @@ class OptionalBuildExt(build_ext):
                 if os.path.exists(path):
                     os.remove(path)
         self.inplace = inplace
-        print(f"warning: compiled runtime not built ({why}); using pure Python", file=sys.stderr)
+        if why is not None:
+            print(f"warning: compiled runtime not built ({why}); pure Python", file=sys.stderr)
 
 
 def extensions() -> list[Extension]:
