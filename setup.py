@@ -43,7 +43,7 @@ class OptionalBuildExt(build_ext):
         try:
             super().run()
         except Exception as exc:  # e.g. no compiler at all
-            self._fall_back(f"{exc}")
+            self._fall_back(None if self._failed else f"{exc}")
         if self._failed:  # (the in-place copy may have put some back)
             self._fall_back(None)
 
