@@ -20,6 +20,8 @@ cdef class Runtime:
     cdef public long long t
     cdef public long long sent, delivered, dropped, unroutable, overflow, link_broken, stale, turns
 
+    @cython.locals(ctx=Context, m=Module)
+    cpdef start(self)
     cpdef wake(self, Module m)
     cpdef request_move(self, Module m, int face, kind, b)
     @cython.locals(ep=Endpoint)
