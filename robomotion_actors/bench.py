@@ -39,6 +39,13 @@ from .world import World
 RING_MODELS = {"serial": SerialRuntime, "synchronous": SynchronousRuntime}
 
 
+def compiled_runtime() -> bool:
+    """Is the runtime core the compiled build (``setup.py``), not pure Python?"""
+    from .runtime import base
+
+    return not base.__file__.endswith(".py")
+
+
 # -- runtime: tokens round a ring ---------------------------------------------------------
 def ring(n: int) -> tuple[list[tuple[int, int, int]], list[int]]:
     """The cells of a closed ring of ``n`` modules (the border of a rectangle on
@@ -160,6 +167,7 @@ def runtime_bench(
         "idle_bytes": memory["bytes"],
         **{r["model"]: r for r in others},
         "peak_rss_bytes": peak,
+        "compiled_runtime": compiled_runtime(),
     }
 
 
@@ -303,6 +311,7 @@ def flood_bench(
         "distances_ok": wrong == 0,
         "wrong_distances": wrong,
         "peak_rss_bytes": peak_rss_bytes(),
+        "compiled_runtime": compiled_runtime(),
     }
     if reference:
         bare = bare_flood(size, seed=seed, latency=latency)
@@ -489,13 +498,19 @@ def cube_bench(
         "moves_per_second",
         "peak_rss_bytes",
     )
-    return {"benchmark": "cube", "size": size, **{k: m[k] for k in keys}}
+    return {
+        "benchmark": "cube",
+        "size": size,
+        **{k: m[k] for k in keys},
+        "compiled_runtime": compiled_runtime(),
+    }
 
 
 __all__ = [
     "FloodRuntime",
     "authority_bench",
     "bare_flood",
+    "compiled_runtime",
     "cube_bench",
     "flood_bench",
     "flood_messages_without_correction",

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from robomotion_actors import bench
 from robomotion_actors.roles.bench_roles import Relay
 from robomotion_actors.runtime import Role, SerialRuntime
 from robomotion_actors.world import World
@@ -81,3 +82,8 @@ def test_a_python_subclass_of_a_runtime_overrides_what_the_runtime_calls():
         rt.step()
     assert calls["wake"] >= 2 and calls["turn"] >= 2
     assert rt.delivered == 3 and rt.last in (0, 1)
+
+
+def test_the_benchmarks_say_which_build_they_measured():
+    result = bench.flood_bench(3)
+    assert result["compiled_runtime"] is bench.compiled_runtime() is bool(built_extensions())
