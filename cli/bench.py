@@ -27,6 +27,9 @@ JSON = typer.Option(
     False, "--json", help="Print one JSON object (the last line) instead of a table."
 )
 SEED = typer.Option(0, "--seed", help="Seed of every random stream.")
+REPEAT = typer.Option(
+    1, "--repeat", min=1, help="Run N times and report the median run (and every run's figure)."
+)
 
 
 def _flatten(data: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
@@ -71,11 +74,12 @@ def runtime(
         True, "--synchronous/--serial-only", help="Also run the synchronous model."
     ),
     seed: int = SEED,
+    repeat: int = REPEAT,
     as_json: bool = JSON,
 ) -> None:
     """Message throughput of the runtime: tokens relayed round a ring of actors."""
     models = ("serial", "synchronous") if synchronous else ("serial",)
-    result = bench.runtime_bench(actors, messages, tokens, models, seed)
+    result = bench.runtime_bench(actors, messages, tokens, models, seed, repeat=repeat)
     _emit(result, as_json, f"runtime: {result['actors']:,} actors")
 
 
@@ -91,10 +95,13 @@ def flood(
         False, "--reference", help="Also time the same flood as a bare Python heap loop."
     ),
     seed: int = SEED,
+    repeat: int = REPEAT,
     as_json: bool = JSON,
 ) -> None:
     """VisibleSim's distanceSC: a distance flood from a corner, asynchronous virtual time."""
-    result = bench.flood_bench(size, seed=seed, first_turns=first_turns, reference=reference)
+    result = bench.flood_bench(
+        size, seed=seed, first_turns=first_turns, reference=reference, repeat=repeat
+    )
     _emit(result, as_json, f"flood: cube of side {size}")
 
 

@@ -98,6 +98,15 @@ def idle_actor_bytes(n: int, model: str = "serial") -> dict[str, Any]:
     }
 
 
+def _median_run(runs: list[dict[str, Any]], key: str) -> dict[str, Any]:
+    """The run whose ``key`` is the median of ``runs`` (the lower middle one for an
+    even count), with every run's ``key`` in order under ``<key>_runs``."""
+    chosen = sorted(runs, key=lambda r: r[key])[(len(runs) - 1) // 2]
+    if len(runs) > 1:
+        chosen = {**chosen, f"{key}_runs": [r[key] for r in runs]}
+    return chosen
+
+
 def _relay_run(model: str, actors: int, messages: int, tokens: int, seed: int) -> dict[str, Any]:
     cells, out = ring(actors)
     hops = max(1, messages // tokens)
@@ -144,6 +153,7 @@ def runtime_bench(
     tokens: int = 1000,
     models: tuple[str, ...] = ("serial", "synchronous"),
     seed: int = 0,
+    repeat: int = 1,
 ) -> dict[str, Any]:
     """Relay ``tokens`` tokens round a ring of ``actors`` modules until
     ``messages`` have been delivered (rounded down to a multiple of ``tokens``),
@@ -152,15 +162,26 @@ def runtime_bench(
     in which every actor takes its initial turn, is timed apart
     (``first_step_seconds``), so ``messages_per_second`` is the steady relay
     rate.  ``peak_rss_bytes`` is read after the runs and before the memory of
-    idle actors is measured with tracemalloc."""
+    idle actors is measured with tracemalloc.  With ``repeat > 1`` each model
+    runs that many times and reports its median run (by messages per second),
+    with every run's rate under ``messages_per_second_runs``."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat}")
     actors += actors % 2
     tokens = max(1, min(tokens, actors))
-    head, *others = (_relay_run(m, actors, messages, tokens, seed) for m in models)
+    head, *others = (
+        _median_run(
+            [_relay_run(m, actors, messages, tokens, seed) for _ in range(repeat)],
+            "messages_per_second",
+        )
+        for m in models
+    )
     peak = peak_rss_bytes()  # before tracemalloc, whose own bookkeeping is large
     memory = idle_actor_bytes(actors, models[0])
     return {
         "benchmark": "runtime",
         "actors": actors,
+        "repeat": repeat,
         **head,
         "bytes_per_actor": memory["bytes_per_actor"],
         "bytes_per_actor_after_mail": memory["bytes_per_actor_after_mail"],
@@ -280,18 +301,30 @@ def flood_bench(
     latency: tuple[float, float] = (0.002, 0.0021),
     first_turns: bool = False,
     reference: bool = False,
+    repeat: int = 1,
 ) -> dict[str, Any]:
     """The flood of :func:`run_flood`, its figures, and a check of the final
     distances against the Manhattan distance from the corner.  With
     ``reference``, also the same flood as a bare heap loop (:func:`bare_flood`),
-    run after the peak memory is read."""
-    rt, timing = run_flood(size, seed=seed, latency=latency, first_turns=first_turns)
+    run after the peak memory is read.  With ``repeat > 1`` the flood (and the
+    bare loop) run that many times; the timings are the median run's, every
+    run's wall time is under ``wall_seconds_runs`` (each run delivers the same
+    messages: the flood is deterministic)."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat}")
+    timings = []
+    for _ in range(repeat):
+        rt = None  # (the previous run's world and actors are freed before the next is built)
+        rt, timing = run_flood(size, seed=seed, latency=latency, first_turns=first_turns)
+        timings.append(timing)
+    timing = _median_run(timings, "wall_seconds")
     world = rt.world
     wrong = sum(1 for m in rt.modules if m.role.dist != sum(unpack(world.pos[m.id])))
     improvements = sum(m.role.updates for m in rt.modules)
     wall, cpu = timing["wall_seconds"], timing["cpu_seconds"]
     result: dict[str, Any] = {
         "benchmark": "flood",
+        "repeat": repeat,
         "size": size,
         "modules": world.n,
         "seed": seed,
@@ -305,6 +338,7 @@ def flood_bench(
         "steps": timing["steps"],
         "simulated_seconds": rt.last_event,
         "wall_seconds": wall,
+        **({"wall_seconds_runs": timing["wall_seconds_runs"]} if repeat > 1 else {}),
         "cpu_seconds": cpu,
         "messages_per_second": rt.delivered / wall if wall > 0 else 0.0,
         "messages_per_cpu_second": rt.delivered / cpu if cpu > 0 else 0.0,
@@ -314,9 +348,13 @@ def flood_bench(
         "compiled_runtime": compiled_runtime(),
     }
     if reference:
-        bare = bare_flood(size, seed=seed, latency=latency)
+        bare = _median_run(
+            [bare_flood(size, seed=seed, latency=latency) for _ in range(repeat)], "wall_seconds"
+        )
         result["bare_loop_messages"] = bare["messages_delivered"]
         result["bare_loop_seconds"] = bare["wall_seconds"]
+        if repeat > 1:
+            result["bare_loop_seconds_runs"] = bare["wall_seconds_runs"]
         result["bare_loop_messages_per_second"] = (
             bare["messages_delivered"] / bare["wall_seconds"] if bare["wall_seconds"] > 0 else 0.0
         )

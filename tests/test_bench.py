@@ -135,3 +135,33 @@ def test_the_bench_command_prints_a_table_by_default() -> None:
     result = CliRunner().invoke(app, ["cube", "--size", "4"])
     assert result.exit_code == 0, result.output
     assert "steps_per_unit" in result.output
+
+
+def test_a_repeated_flood_reports_its_median_run_and_every_run() -> None:
+    """With a repeat count, the flood runs that many times; its timings are the median
+    run's, and every run's wall time is listed (the messages do not change)."""
+    once = bench.flood_bench(4, seed=5)
+    result = bench.flood_bench(4, seed=5, repeat=3, reference=True)
+    runs = result["wall_seconds_runs"]
+    assert len(runs) == 3 and result["repeat"] == 3
+    assert result["wall_seconds"] == sorted(runs)[1]
+    assert result["messages_delivered"] == once["messages_delivered"]
+    assert result["bare_loop_messages"] == once["messages_delivered"]
+    assert len(result["bare_loop_seconds_runs"]) == 3
+
+
+def test_a_repeated_runtime_bench_reports_each_models_median_rate() -> None:
+    """Each model runs the repeat count; the figure shown is the median of its rates."""
+    once = bench.runtime_bench(actors=200, messages=2000, tokens=10)
+    result = bench.runtime_bench(actors=200, messages=2000, tokens=10, repeat=2)
+    for figures, alone in ((result, once), (result["synchronous"], once["synchronous"])):
+        rates = figures["messages_per_second_runs"]
+        assert len(rates) == 2
+        assert figures["messages_per_second"] == min(rates)  # the lower middle of two
+        assert figures["messages_delivered"] == alone["messages_delivered"]
+
+
+def test_the_bench_command_refuses_a_repeat_count_below_one() -> None:
+    result = CliRunner().invoke(app, ["flood", "--size", "3", "--repeat", "0"])
+    assert result.exit_code == 2
+    assert "Traceback" not in result.output
