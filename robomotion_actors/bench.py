@@ -27,6 +27,7 @@ from typing import Any
 
 from .authority import Authority
 from .builders import cube
+from .heap import settled
 from .lattice import OFFSET, OPPOSITE, PX, PY, face_between, pack, unpack
 from .monitors import InvariantMonitor
 from .random_streams import stream
@@ -115,21 +116,22 @@ def _relay_run(model: str, actors: int, messages: int, tokens: int, seed: int) -
     world = World(cells)
     rt = RING_MODELS[model](world, roles, seed=seed)
     total = tokens * hops
-    started = time.perf_counter()
-    rt.start()
-    rt.step()  # the first turn of every actor (all idle but the token holders)
-    first = time.perf_counter()
-    cpu0 = time.process_time()
-    warm_delivered, warm_turns = rt.delivered, rt.turns
-    steps = 1
-    while rt.delivered < total:
-        before = rt.delivered
-        rt.step()
-        steps += 1
-        if rt.delivered == before:
-            raise RuntimeError(f"the relay stalled after {before} of {total} messages")
-    cpu = time.process_time() - cpu0
-    wall = time.perf_counter() - first
+    with settled():  # (as in a simulation run)
+        started = time.perf_counter()
+        rt.start()
+        rt.step()  # the first turn of every actor (all idle but the token holders)
+        first = time.perf_counter()
+        cpu0 = time.process_time()
+        warm_delivered, warm_turns = rt.delivered, rt.turns
+        steps = 1
+        while rt.delivered < total:
+            before = rt.delivered
+            rt.step()
+            steps += 1
+            if rt.delivered == before:
+                raise RuntimeError(f"the relay stalled after {before} of {total} messages")
+        cpu = time.process_time() - cpu0
+        wall = time.perf_counter() - first
     delivered = rt.delivered - warm_delivered
     return {
         "model": model,
@@ -287,10 +289,11 @@ def run_flood(
             steps += 1
         return steps
 
-    started, cpu0 = time.perf_counter(), time.process_time()
-    rt.start()
-    steps = asyncio.run(drive())
-    wall, cpu = time.perf_counter() - started, time.process_time() - cpu0
+    with settled():  # (as in a simulation run)
+        started, cpu0 = time.perf_counter(), time.process_time()
+        rt.start()
+        steps = asyncio.run(drive())
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu0
     return rt, {"steps": steps, "wall_seconds": wall, "cpu_seconds": cpu}
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .builders import Layout
+from .heap import settled
 from .lattice import unpack
 from .monitors import InvariantMonitor, Violation
 from .roles import orders as o
@@ -96,41 +97,42 @@ class Simulation:
                 trace.init(
                     [[i, *unpack(world.pos[i]), r.name] for i, r in enumerate(self.layout.roles)]
                 )
-            rt.start()
-            rt.role_changes.clear()
-            x0 = world.sum_x
-            target = None if self.goal is None else self.goal * n
-            pending: set[int] = set()
-            idle = 0
-            reached = False
-            deadlock = None
-            authority = rt.authority
-            t = 0
-            while t < self.max_steps:
-                moves = await rt.advance()
-                t = rt.t
-                changed = authority.take_changed()
-                if trace is not None:
-                    if moves:
-                        trace.step(t, [_record(m) for m in moves])
+            with settled():
+                rt.start()
+                rt.role_changes.clear()
+                x0 = world.sum_x
+                target = None if self.goal is None else self.goal * n
+                pending: set[int] = set()
+                idle = 0
+                reached = False
+                deadlock = None
+                authority = rt.authority
+                t = 0
+                while t < self.max_steps:
+                    moves = await rt.advance()
+                    t = rt.t
+                    changed = authority.take_changed()
+                    if trace is not None:
+                        if moves:
+                            trace.step(t, [_record(m) for m in moves])
+                        if rt.role_changes:
+                            trace.roles(t, rt.role_changes)
                     if rt.role_changes:
-                        trace.roles(t, rt.role_changes)
-                if rt.role_changes:
-                    rt.role_changes = []
-                reached = target is not None and world.sum_x - x0 >= target
-                if monitor is not None:
-                    pending |= changed
-                    if reached or t % self.monitor_every == 0:
-                        violations.extend(monitor.check(t, pending))
-                        pending = set()
-                if self.progress is not None:
-                    self.progress(t, (world.sum_x - x0) / n)
-                if reached:
-                    break
-                idle = 0 if (moves or authority.in_flight) else idle + 1
-                if self.watchdog and idle >= self.watchdog:
-                    deadlock = self.stuck_report(t)
-                    break
+                        rt.role_changes = []
+                    reached = target is not None and world.sum_x - x0 >= target
+                    if monitor is not None:
+                        pending |= changed
+                        if reached or t % self.monitor_every == 0:
+                            violations.extend(monitor.check(t, pending))
+                            pending = set()
+                    if self.progress is not None:
+                        self.progress(t, (world.sum_x - x0) / n)
+                    if reached:
+                        break
+                    idle = 0 if (moves or authority.in_flight) else idle + 1
+                    if self.watchdog and idle >= self.watchdog:
+                        deadlock = self.stuck_report(t)
+                        break
             if monitor is not None and pending:
                 violations.extend(monitor.check(t, pending))
             wall = time.perf_counter() - started

@@ -60,7 +60,8 @@ class Role:
 
 
 class Module:
-    """One actor.  ``mail`` holds ``(face, envelope)`` pairs, oldest first."""
+    """One actor.  ``mail`` is ``None`` or a flat list ``[face, envelope, face,
+    envelope, ...]``, oldest first (no pair tuple to allocate a message)."""
 
     __slots__ = (
         "id", "role", "mail", "ep", "keep", "moved", "moves", "sensed", "watch", "watch_gone",

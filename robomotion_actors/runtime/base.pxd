@@ -34,7 +34,8 @@ cdef class Runtime:
     cpdef accept(self, Py_ssize_t src, long long stamp, Py_ssize_t dest, int face, env)
     @cython.locals(mail=list)
     cpdef bint _land(self, Module m, int face, env) except -1
-    @cython.locals(ctx=Context, mail=list, how=cython.longlong, ep=Endpoint)
+    @cython.locals(ctx=Context, mail=list, how=cython.longlong, ep=Endpoint, i=Py_ssize_t,
+                   face=int)
     cpdef turn(self, Module m)
     cpdef wake_later(self, Module m)
     cpdef pause(self, Module m, steps)

@@ -170,12 +170,16 @@ class Runtime:
         woken here."""
         mail = m.mail
         if mail is None:
-            m.mail = mail = []
-        elif self._capacity and len(mail) >= self._capacity:
+            # A fresh list (hot from the interpreter's free list) rather than one
+            # kept per module: less memory, and one cold object less a message.
+            m.mail = [face, env]
+        elif self._capacity and len(mail) >= 2 * self._capacity:
             self.overflow += 1
             self.dropped += 1
             return False
-        mail.append((face, env))
+        else:
+            mail.append(face)
+            mail.append(env)
         self.delivered += 1
         return True
 
@@ -201,12 +205,16 @@ class Runtime:
         if mail:
             # (A move during the loop clears the mailbox in place, which ends it:
             # what was left was meant for the place the module left.)
-            for face, env in mail:
+            i = 0
+            while i < len(mail):
+                face = mail[i]
+                env = mail[i + 1]
+                i += 2
                 if env[0] == TELL:
                     m.role.on_tell(ctx, face, env[1], env[3])
                 else:
                     dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, ctx.send)
-            mail.clear()
+            m.mail = None
         role = m.role
         if role.ticks:
             role.on_tick(ctx)
@@ -216,7 +224,7 @@ class Runtime:
             for face, env in ep.due(m.ticks, self.retry_every):
                 self.send(m, face, env)
             m.keep = True
-        if m.keep or mail:
+        if m.keep:
             self.wake_later(m)
 
     def wake_later(self, m: Module) -> None:
@@ -246,7 +254,7 @@ class Runtime:
             # there but not read yet was meant for the place it left.
             m.sensed = 0x3F
             if m.mail:
-                self.stale += len(m.mail)
+                self.stale += len(m.mail) // 2
                 m.mail.clear()
             if m.ep is not None:
                 # Its neighbours are new: questions asked of the old ones, and the
