@@ -65,7 +65,7 @@ class Module:
 
     __slots__ = (
         "id", "role", "mail", "ep", "keep", "moved", "moves", "sensed", "watch", "watch_gone",
-        "req", "rank", "queued", "ticks", "until",
+        "req", "rank", "ticks", "until",
     )
 
     def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
@@ -81,6 +81,5 @@ class Module:
         self.watch_gone = 0x3F  # faces where a module leaving wakes this one
         self.req = -1  # the turn (``ticks``) in which it last asked to move
         self.rank = rank  # place in the scheduling order
-        self.queued = -1  # the step for which it is queued (-1: not queued)
         self.ticks = 0  # turns taken (the module's own clock)
         self.until = 0  # inactive (paused) until this step

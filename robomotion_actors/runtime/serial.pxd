@@ -7,13 +7,14 @@ from .base cimport Runtime
 
 
 cdef class SerialRuntime(Runtime):
-    cdef public list by_rank, _cur, _next
-    cdef public long long _rank
+    cdef public list by_rank
+    cdef public bytearray _due, _due_next
+    cdef public Py_ssize_t _rank
     cdef public dict _timers
 
-    @cython.locals(t=cython.longlong)
+    @cython.locals(r=Py_ssize_t)
     cpdef wake(self, Module m)
     cpdef pause(self, Module m, steps)
     cpdef request_move(self, Module m, int face, kind, b)
-    @cython.locals(t=cython.longlong, cur=list, by_rank=list, r=Py_ssize_t)
+    @cython.locals(t=cython.longlong, due=bytearray, by_rank=list, r=Py_ssize_t)
     cpdef step(self)

@@ -9,8 +9,6 @@ their turn would do nothing, so skipping them changes no outcome.
 
 from __future__ import annotations
 
-from heapq import heapify, heappop, heappush
-
 from ..authority import Move
 from ..random_streams import stream
 from .actor import DENIED, Module
@@ -28,23 +26,25 @@ class SerialRuntime(Runtime):
         self.by_rank = [self.modules[i] for i in order]
         for rank, m in enumerate(self.by_rank):
             m.rank = rank
-        self._cur: list[int] = []  # heap of ranks still to run in this iteration
-        self._next: list[int] = []  # ranks for the next iteration
-        self._rank = len(self.modules)  # rank of the module taking its turn
+        # One flag a rank: due in this iteration, and due in the next.  The
+        # iteration scans the flags in rank order (a C-speed search for the next
+        # set byte), so a module woken ahead of the current rank runs in it too.
+        n = len(self.modules)
+        self._due = bytearray(n)
+        self._due_next = bytearray(n)
+        self._rank = n  # rank of the module taking its turn
         self._timers: dict[int, list[Module]] = {}
 
     def wake(self, m: Module) -> None:
-        t = self.t
-        if m.rank > self._rank:  # its turn in this iteration is still to come
-            if m.queued == t:
+        r = m.rank
+        if r > self._rank:  # its turn in this iteration is still to come
+            if self._due[r]:
                 return
-            if m.until <= t:
-                m.queued = t
-                heappush(self._cur, m.rank)
+            if m.until <= self.t:
+                self._due[r] = 1
                 return
-        if m.queued != t + 1 and m.until <= t + 1:  # (a paused module waits for its timer)
-            m.queued = t + 1
-            self._next.append(m.rank)
+        if m.until <= self.t + 1:  # (a paused module waits for its timer)
+            self._due_next[r] = 1
 
     def pause(self, m: Module, steps: int) -> None:
         m.until = self.t + steps
@@ -63,21 +63,21 @@ class SerialRuntime(Runtime):
     def step(self) -> list[Move]:
         self.t = t = self.t + 1
         self._rank = -1
-        cur = self._next
-        self._next = []
-        for r in cur:
-            self.by_rank[r].queued = t
-        heapify(cur)
-        self._cur = cur
+        # Every flag of the iteration just run was cleared as it ran.
+        due = self._due_next
+        self._due_next = self._due
+        self._due = due
         self.authority.begin_step(t)
         self.transport.release(t)
         for m in self._timers.pop(t, ()):
             self.wake(m)
         by_rank = self.by_rank
-        while cur:
-            r = heappop(cur)
+        r = due.find(1)
+        while r >= 0:
+            due[r] = 0
             self._rank = r
             self.turn(by_rank[r])
+            r = due.find(1, r + 1)
         self._rank = len(self.modules)
         self.authority.end_step(t)
         return self.authority.moves
