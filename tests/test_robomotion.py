@@ -145,3 +145,25 @@ def test_a_robomotion_run_moves_by_slides_pushes_and_pulls_only(model, simulate)
     kinds = outcome.metrics["moves_by_kind"]
     assert set(kinds) <= {"slide", "push", "pull"} and kinds.get("slide")
     assert "convex" not in kinds
+
+
+def test_a_module_pushed_while_its_own_move_was_denied_does_not_stall_the_front(
+    simulate, tmp_path
+):
+    """Seed 27, a cube of side 10, the synchronous model, every fault: a path module was
+    pushed out of a true-frontend in the round its own move was denied.  It used to hear
+    only the denial, keep its old order, slide out ahead of the front and stall it (a
+    deadlock after 677 steps); it now hears that it was pushed, and the cube arrives."""
+    trace = tmp_path / "seed27.jsonl"
+    _, outcome = simulate(
+        cube(10),
+        model="synchronous",
+        seed=27,
+        goal=9,
+        faults=EVERY_FAULT,
+        monitor_every=1,
+        watchdog=400,
+        max_steps=5_000,
+        trace_path=str(trace),
+    )
+    check_locomotion(outcome, trace, 9, 1000)

@@ -251,6 +251,27 @@ def test_synchronous_grants_a_chain_of_modules_stepping_into_each_others_cells()
     assert [m.mid for m in moves] == [3, 2, 1, 0]  # the order of application, front first
 
 
+def test_a_module_pushed_in_the_round_its_own_move_is_denied_hears_that_it_was_pushed():
+    """A pushes B along +x while B asks to slide along +y in the same round.  Whichever the
+    seed lets go first, B's news is its change of place when it was pushed, never a
+    denial that would hide it."""
+    outcomes = set()
+    for seed in range(16):
+        a, b = Walker((PX, "push")), Walker((PY, "slide"))
+        rt = started("synchronous", [(0, 0, 0), (1, 0, 0)], [a, b], seed=seed)
+        moves = rt.step()
+        rt.step()
+        assert len(moves) == 1
+        if moves[0].kind == PUSH:
+            assert rt.world.position(1) == (2, 0, 0)
+            assert b.news == ["pushed"]
+        else:
+            assert rt.world.position(1) == (1, 1, 0)
+            assert b.news == ["moved"] and a.news == ["denied"]
+        outcomes.add(moves[0].kind)
+    assert outcomes == {PUSH, "slide"}
+
+
 def test_synchronous_resolves_a_conflict_for_one_cell_from_the_seed():
     """Two modules want the same cell: one gets it, the other hears DENIED; seeds pick either."""
     winners = set()

@@ -247,7 +247,11 @@ class Runtime:
     # -- moves ----------------------------------------------------------------------------
     def _notify(self, mid: int, how: int) -> None:
         m = self.modules[mid]
-        m.moved = how
+        if how <= PULLED or not m.moved or m.moved > PULLED:
+            # A denial or an abort never hides a change of place still unread: a
+            # module pushed in the step in which its own request was denied must
+            # learn that it was pushed.
+            m.moved = how
         if how <= PULLED:
             m.moves += 1
             # Every face link of a module that moved broke: what it had received
