@@ -113,7 +113,7 @@ def test_every_model_replays_the_same_moves_step_for_step(model, simulate, tmp_p
 class _HeapOnly(AsynchronousRuntime):
     """The asynchronous model as a plain discrete-event loop: every turn and message
     goes through the ``(time, sequence)`` heap.  The reference for the runtime's
-    shortcuts (the queue of turns due now, the turn run straight after a message)."""
+    shortcut: the queue of turns due now."""
 
     def wake(self, m) -> None:
         if self._scheduled[m.id]:

@@ -20,8 +20,7 @@ cdef class AsynchronousRuntime(Runtime):
     @cython.locals(lat=cython.double)
     cpdef _post(self, src, stamp, dest, face_in, env, long long extra)
     @cython.locals(heap=list, modules=list, scheduled=bytearray, next_ok=list, period=list,
-                   mid=Py_ssize_t, m=Module, realtime=bint)
+                   mid=Py_ssize_t, realtime=bint)
     cpdef _run(self, limit)
-    @cython.locals(mid=Py_ssize_t, m=Module, scheduled=bytearray,
-                   next_ok=list, period=list, heap=list)
+    @cython.locals(mid=Py_ssize_t, m=Module)
     cpdef _handle(self, event)

@@ -61,9 +61,6 @@ class AsynchronousRuntime(Runtime):
     async def _wait_until(self, when: float) -> None:
         """Virtual time: nothing to wait for."""
 
-    def _push(self, when: float, *event) -> None:
-        heappush(self._heap, (when, next(self._seq), *event))
-
     # -- scheduling -------------------------------------------------------------------
     def wake(self, m: Module) -> None:
         mid = m.id
@@ -152,34 +149,18 @@ class AsynchronousRuntime(Runtime):
             self._handle(event)
 
     def _handle(self, event: tuple) -> None:
-        """One event popped from the heap: a turn, or a message (and, if nothing
-        else is due now, the receiver's turn straight after it)."""
+        """One event popped from the heap: a turn, or a message (whose receiver
+        then gets a turn, at once if nothing else is due now)."""
         when = event[0]
         self.now = self.last_event = when
-        scheduled, next_ok, period = self._scheduled, self._next_ok, self._period
         if event[2] == TURN:
             mid = event[3]
-            scheduled[mid] = 0
-            next_ok[mid] = when + period[mid]
+            self._scheduled[mid] = 0
+            self._next_ok[mid] = when + self._period[mid]
             self.turn(self.modules[mid])
             return
         m = self.accept(event[3], event[4], event[5], event[6], event[7])
-        if m is None:
-            return
-        mid = m.id
-        if scheduled[mid]:
-            return
-        heap = self._heap
-        if (
-            not self._now_turns
-            and next_ok[mid] <= when
-            and m.until <= when
-            and (not heap or heap[0][0] != when)
-        ):
-            # Its turn is due now and nothing else is: the next event.
-            next_ok[mid] = when + period[mid]
-            self.turn(m)
-        else:
+        if m is not None:
             self.wake(m)
 
 
