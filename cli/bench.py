@@ -1,6 +1,6 @@
 """``robomotion bench``: the benchmarks, as a rich table or one JSON line.
 
-The work is done by :mod:`robomotion_actors.bench`; this module only parses
+The work is done by :mod:`robomotion_actors.runs.bench`; this module only parses
 options and prints.  With ``--json`` the last line of the output is one JSON
 object with every figure.
 """
@@ -14,7 +14,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from robomotion_actors import bench
+from robomotion_actors.runs import bench
 from robomotion_actors.runtime import MODELS
 
 app = typer.Typer(

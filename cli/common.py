@@ -10,7 +10,7 @@ from typing import Any, NoReturn
 import typer
 from rich.console import Console
 
-from robomotion_actors.files import atomic_path
+from robomotion_actors.output.files import atomic_path
 
 USAGE = 2  # bad input: a missing or invalid file, a bad option value
 FAILED = 1  # the command ran and its answer is "no" (goal missed, illegal trace)

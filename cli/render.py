@@ -9,9 +9,9 @@ from typing import Annotated
 
 import typer
 
-from robomotion_actors.files import atomic_path
-from robomotion_actors.render import AZIM, ELEV, load_replay, render_html, render_png
-from robomotion_actors.trace import TraceError
+from robomotion_actors.output.files import atomic_path
+from robomotion_actors.output.render import AZIM, ELEV, load_replay, render_html, render_png
+from robomotion_actors.output.trace import TraceError
 
 from .common import check_trace_file, fail, out, output_path
 

@@ -12,7 +12,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from robomotion_actors.scenario import Scenario, ScenarioError, load_scenario
+from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
 
 from .common import FAILED, err, fail, one_line_json, out, output_path, write_json_atomically
 

@@ -11,8 +11,8 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from robomotion_actors.scenario import Scenario, ScenarioError, load_scenario
-from robomotion_actors.sweep import (
+from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
+from robomotion_actors.runs.sweep import (
     PLOTS,
     RESULT_COLUMNS,
     SUMMARY_COLUMNS,

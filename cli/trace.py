@@ -7,8 +7,8 @@ from typing import Annotated
 
 import typer
 
-from robomotion_actors.replay import verify_trace
-from robomotion_actors.trace import TraceError
+from robomotion_actors.checks.replay import verify_trace
+from robomotion_actors.output.trace import TraceError
 
 from .common import FAILED, check_trace_file, fail, one_line_json
 

@@ -3,7 +3,7 @@
 Each test still builds its own little world inline; this file only holds what would otherwise be
 repeated word for word: the list of reproducible execution models (the whole runtime suite runs
 once per model through the ``model`` fixture, as pykka's does once per runtime) and a helper that
-drives a :class:`~robomotion_actors.sim.Simulation` to its end from synchronous test code.
+drives a :class:`~robomotion_actors.runs.sim.Simulation` to its end from synchronous test code.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
-from robomotion_actors.builders import Layout
-from robomotion_actors.sim import Outcome, Simulation
+from robomotion_actors.runs.builders import Layout
+from robomotion_actors.runs.sim import Outcome, Simulation
 
 # The three models whose runs are deterministic (SPEC 4); wall-clock time is not.
 MODELS = ("serial", "synchronous", "asynchronous")

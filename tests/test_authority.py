@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 
-from robomotion_actors.authority import (
+from robomotion_actors.physics.authority import (
     ABORTED,
     ALREADY_MOVED,
     BUSY,
@@ -20,8 +20,8 @@ from robomotion_actors.authority import (
     Authority,
     Move,
 )
-from robomotion_actors.lattice import FACES, NX, NY, NZ, PX, PY, PZ, VECTORS, pack, unpack
-from robomotion_actors.rules import (
+from robomotion_actors.physics.lattice import FACES, NX, NY, NZ, PX, PY, PZ, VECTORS, pack, unpack
+from robomotion_actors.physics.rules import (
     CONVEX,
     CONVEX_DISABLED,
     KINDS,
@@ -32,7 +32,7 @@ from robomotion_actors.rules import (
     PUSH,
     SLIDE,
 )
-from robomotion_actors.world import World
+from robomotion_actors.physics.world import World
 
 Cell = tuple[int, int, int]
 

@@ -10,11 +10,11 @@ import json
 from typer.testing import CliRunner
 
 from cli.bench import app
-from robomotion_actors import bench
-from robomotion_actors.lattice import DELTA, pack, unpack
+from robomotion_actors.physics.lattice import DELTA, pack, unpack
+from robomotion_actors.physics.world import World
 from robomotion_actors.roles.bench_roles import Relay
+from robomotion_actors.runs import bench
 from robomotion_actors.runtime import SerialRuntime
-from robomotion_actors.world import World
 
 
 def test_the_flood_on_a_four_cube_ends_with_manhattan_distances() -> None:

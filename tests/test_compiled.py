@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from robomotion_actors import bench
+from robomotion_actors.physics.world import World
 from robomotion_actors.roles.bench_roles import Relay
+from robomotion_actors.runs import bench
 from robomotion_actors.runtime import Role, SerialRuntime
-from robomotion_actors.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("robomotion_actors", "protocols")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from robomotion_actors.scenario import Scenario, load_scenario
+from robomotion_actors.runs.scenario import Scenario, load_scenario
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 FILES = sorted(CONFIGS.glob("*.toml"))

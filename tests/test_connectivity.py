@@ -8,13 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 
-from robomotion_actors.lattice import pack, unpack
-from robomotion_actors.monitors import (
+from robomotion_actors.checks.monitors import (
     ConnectivityMonitor,
     ConservationMonitor,
     components,
     is_connected,
 )
+from robomotion_actors.physics.lattice import pack, unpack
 
 Cell = tuple[int, int, int]
 STEPS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))

@@ -12,10 +12,10 @@ import textwrap
 
 import pytest
 
-from robomotion_actors.builders import cube
+from robomotion_actors.output.trace import read_trace, trace_hash
+from robomotion_actors.runs.builders import cube
 from robomotion_actors.runtime import MODELS, AsynchronousRuntime
 from robomotion_actors.runtime.asynchronous import TURN
-from robomotion_actors.trace import read_trace, trace_hash
 from robomotion_actors.transport import Faults, InProcessTransport
 
 SCENARIO = {"name": "cube4", "size": 4}
@@ -72,9 +72,9 @@ def test_the_trace_does_not_depend_on_the_interpreters_hash_seed(tmp_path):
     script = textwrap.dedent(
         """
         import asyncio, json, sys
-        from robomotion_actors.builders import cube
-        from robomotion_actors.sim import Simulation
-        from robomotion_actors.trace import trace_hash
+        from robomotion_actors.runs.builders import cube
+        from robomotion_actors.runs.sim import Simulation
+        from robomotion_actors.output.trace import trace_hash
         out = {}
         for model in ("serial", "synchronous", "asynchronous"):
             path = f"{sys.argv[1]}-{model}.jsonl"

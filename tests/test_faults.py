@@ -10,15 +10,15 @@ from __future__ import annotations
 import pytest
 
 from protocols.messages import Kind
-from robomotion_actors.authority import RESERVED
-from robomotion_actors.builders import cube
-from robomotion_actors.lattice import NX, PX
-from robomotion_actors.replay import verify_trace
-from robomotion_actors.rules import OCCUPIED
+from robomotion_actors.checks.replay import verify_trace
+from robomotion_actors.output.trace import trace_hash
+from robomotion_actors.physics.authority import RESERVED
+from robomotion_actors.physics.lattice import NX, PX
+from robomotion_actors.physics.rules import OCCUPIED
+from robomotion_actors.physics.world import World
+from robomotion_actors.runs.builders import cube
 from robomotion_actors.runtime import MODELS, Role
-from robomotion_actors.trace import trace_hash
 from robomotion_actors.transport import FaultPolicy, Faults
-from robomotion_actors.world import World
 
 PING = int(Kind.PING)
 EVERY_FAULT = Faults(drop=0.3, duplicate=0.1, delay_max=3, skip_turn=0.2, move_delay_max=3)

@@ -14,8 +14,8 @@ from matplotlib import image
 from typer.testing import CliRunner
 
 from cli.app import app
-from robomotion_actors.render import html_data, load_replay
-from robomotion_actors.trace import TraceError
+from robomotion_actors.output.render import html_data, load_replay
+from robomotion_actors.output.trace import TraceError
 
 ROOT = Path(__file__).resolve().parent.parent
 CUBE4 = str(ROOT / "configs" / "cube4.toml")

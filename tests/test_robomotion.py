@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import pytest
 
-from robomotion_actors.builders import box, cube
-from robomotion_actors.replay import verify_trace
-from robomotion_actors.trace import read_trace
+from robomotion_actors.checks.replay import verify_trace
+from robomotion_actors.output.trace import read_trace
+from robomotion_actors.runs.builders import box, cube
 from robomotion_actors.transport import Faults
 
 EVERY_FAULT = Faults(drop=0.3, duplicate=0.1, delay_max=3, skip_turn=0.2, move_delay_max=3)

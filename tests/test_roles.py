@@ -16,14 +16,14 @@ import pytest
 import robomotion_actors.roles as roles_package
 from protocols.messages import REPLY, question
 from protocols.qr import Endpoint, dispatch
-from robomotion_actors import rules
-from robomotion_actors.builders import cube
-from robomotion_actors.lattice import NX, NY, NZ, PX, PY, PZ
+from robomotion_actors.physics import rules
+from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ
+from robomotion_actors.physics.rules import NO_SURFACE, OCCUPIED, SLIDE
 from robomotion_actors.roles import Free, LChild1, LChild2, LMain
 from robomotion_actors.roles import orders as o
-from robomotion_actors.rules import NO_SURFACE, OCCUPIED, SLIDE
+from robomotion_actors.runs.builders import cube
+from robomotion_actors.runs.sim import Simulation
 from robomotion_actors.runtime import Context
-from robomotion_actors.sim import Simulation
 
 FRAME = (PX, PY, PZ)  # fwd, side, up: the frame of every L-group in the start cube
 
@@ -296,8 +296,8 @@ def test_a_middle_l_main_does_nothing_on_its_own():
 
 ALLOWED_IMPORTS = {
     "__future__",
-    "lattice",
-    "rules",
+    "physics.lattice",
+    "physics.rules",
     "runtime.actor",
     "orders",
     "free",
@@ -329,7 +329,7 @@ def test_role_modules_import_only_geometry_rule_names_the_actor_base_and_the_pro
                     targets = [name] if name else [alias.name for alias in node.names]
                     for target in targets:
                         assert target in ALLOWED_IMPORTS, (module.__name__, target)
-                    if name == "rules":  # names of kinds and reasons, no rule logic
+                    if name == "physics.rules":  # names of kinds and reasons, no rule logic
                         for alias in node.names:
                             assert isinstance(getattr(rules, alias.name), str), alias.name
             elif isinstance(node, ast.Import):
@@ -338,10 +338,10 @@ def test_role_modules_import_only_geometry_rule_names_the_actor_base_and_the_pro
 
 def test_role_modules_hold_nothing_of_the_world_in_their_globals():
     """Nothing in a role module's namespace is a world, an authority, a runtime or a transport."""
-    from robomotion_actors.authority import Authority
+    from robomotion_actors.physics.authority import Authority
+    from robomotion_actors.physics.world import World
     from robomotion_actors.runtime.base import Runtime
     from robomotion_actors.transport import Transport
-    from robomotion_actors.world import World
 
     forbidden = (World, Authority, Runtime, Transport)
     for module in role_modules():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from robomotion_actors.lattice import (
+from robomotion_actors.physics.lattice import (
     FACE_NAMES,
     FACES,
     HORIZONTAL,
@@ -22,7 +22,7 @@ from robomotion_actors.lattice import (
     VECTORS,
     pack,
 )
-from robomotion_actors.rules import (
+from robomotion_actors.physics.rules import (
     BELOW_GROUND,
     CONVEX,
     CORNER_BLOCKED,

@@ -9,8 +9,9 @@ from __future__ import annotations
 import pytest
 
 from protocols.messages import Kind
-from robomotion_actors.lattice import FACES, NX, PX, PY
-from robomotion_actors.rules import OCCUPIED, PULL, PUSH
+from robomotion_actors.physics.lattice import FACES, NX, PX, PY
+from robomotion_actors.physics.rules import OCCUPIED, PULL, PUSH
+from robomotion_actors.physics.world import World
 from robomotion_actors.runtime import (
     DENIED,
     HOW,
@@ -25,7 +26,6 @@ from robomotion_actors.runtime import (
     SynchronousRuntime,
     WallClockRuntime,
 )
-from robomotion_actors.world import World
 
 PING = int(Kind.PING)
 Cell = tuple[int, int, int]

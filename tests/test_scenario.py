@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from robomotion_actors.scenario import FaultsConfig, Scenario, ScenarioError, load_scenario
+from robomotion_actors.runs.scenario import FaultsConfig, Scenario, ScenarioError, load_scenario
 from robomotion_actors.transport import Faults
 
 

@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 
-from robomotion_actors.lattice import pack, unpack
-from robomotion_actors.monitors import InvariantMonitor, StabilityMonitor, is_stable
-from robomotion_actors.monitors import unstable_modules as reference_unstable
+from robomotion_actors.checks.monitors import InvariantMonitor, StabilityMonitor, is_stable
+from robomotion_actors.checks.monitors import unstable_modules as reference_unstable
+from robomotion_actors.physics.lattice import pack, unpack
 
 Cell = tuple[int, int, int]
 

@@ -12,7 +12,7 @@ from matplotlib import image
 from typer.testing import CliRunner
 
 from cli.app import app
-from robomotion_actors.sweep import (
+from robomotion_actors.runs.sweep import (
     PLOTS,
     RESULT_COLUMNS,
     SUMMARY_COLUMNS,

@@ -8,8 +8,8 @@ from typing import Any
 
 import pytest
 
-from robomotion_actors.replay import verify_trace
-from robomotion_actors.trace import TraceError, TraceWriter, read_trace, trace_hash
+from robomotion_actors.checks.replay import verify_trace
+from robomotion_actors.output.trace import TraceError, TraceWriter, read_trace, trace_hash
 
 Cell = tuple[int, int, int]
 

@@ -7,8 +7,8 @@ until a contact on its faces changes, otherwise it tries again next turn.
 
 from __future__ import annotations
 
-from ..lattice import OPPOSITE
-from ..rules import NOTHING_TO_PULL, OCCUPIED, PULL, PUSH, SLIDE
+from ..physics.lattice import OPPOSITE
+from ..physics.rules import NOTHING_TO_PULL, OCCUPIED, PULL, PUSH, SLIDE
 from ..runtime.actor import MOVED, PULLED, PUSHED, Role
 from . import orders as o
 

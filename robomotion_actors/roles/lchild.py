@@ -9,7 +9,7 @@ orders to the free module in the path space.
 
 from __future__ import annotations
 
-from ..lattice import OPPOSITE
+from ..physics.lattice import OPPOSITE
 from ..runtime.actor import Role
 from . import orders as o
 

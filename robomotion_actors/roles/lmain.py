@@ -19,7 +19,7 @@ The L-main owns its L-group's status and decisions:
 
 from __future__ import annotations
 
-from ..lattice import OPPOSITE
+from ..physics.lattice import OPPOSITE
 from ..runtime.actor import Role
 from . import orders as o
 from .lchild import direct

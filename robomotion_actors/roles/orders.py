@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from protocols.messages import Kind
 
-from ..lattice import OPPOSITE
+from ..physics.lattice import OPPOSITE
 
 # What an L-group knows of its place in the tunnel (sent to the L-children).
 MIDDLE, ALT_FRONT, TRUE_FRONT, BACKEND, BACKEND_CLEAR = range(5)

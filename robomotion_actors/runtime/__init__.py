@@ -1,4 +1,9 @@
-"""The actor runtime: modules, their context, and the three execution models."""
+"""The actor runtime: modules, their narrow context, and the execution models
+(serial, synchronous, asynchronous in virtual or wall-clock time).
+
+May import: ``protocols``, ``transport``, ``random_streams``, ``heap`` and ``physics``
+(the runtime asks the authority to move). Never roles, checks, runs, output or services.
+"""
 
 from .actor import ABORTED, DENIED, HOW, MOVED, PULLED, PUSHED, Module, Role
 from .asynchronous import AsynchronousRuntime, WallClockRuntime

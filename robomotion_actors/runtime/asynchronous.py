@@ -23,7 +23,7 @@ import itertools
 from collections import deque
 from heapq import heappop, heappush
 
-from ..authority import Move
+from ..physics.authority import Move
 from ..random_streams import stream
 from .actor import DENIED, Module
 from .base import Runtime

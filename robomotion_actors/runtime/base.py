@@ -12,11 +12,11 @@ from collections.abc import Sequence
 from protocols.messages import Tag
 from protocols.qr import Endpoint, dispatch
 
-from ..authority import Authority, Move
-from ..lattice import DELTA, OPPOSITE
-from ..rules import PULL, PUSH
+from ..physics.authority import Authority, Move
+from ..physics.lattice import DELTA, OPPOSITE
+from ..physics.rules import PULL, PUSH
+from ..physics.world import World
 from ..transport import FaultPolicy, Faults, InProcessTransport, Transport
-from ..world import World
 from .actor import ABORTED, MOVED, PULLED, PUSHED, Module, Role
 from .context import Context
 

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from protocols.messages import TELL
 
-from ..lattice import DELTA
+from ..physics.lattice import DELTA
 
 if TYPE_CHECKING:
     from .actor import Module, Role

@@ -9,7 +9,7 @@ their turn would do nothing, so skipping them changes no outcome.
 
 from __future__ import annotations
 
-from ..authority import Move
+from ..physics.authority import Move
 from ..random_streams import stream
 from .actor import DENIED, Module
 from .base import Runtime

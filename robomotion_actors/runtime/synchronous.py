@@ -11,7 +11,7 @@ multi-host run reproduces exactly.
 
 from __future__ import annotations
 
-from ..authority import Move
+from ..physics.authority import Move
 from ..random_streams import stream
 from .actor import DENIED, Module
 from .base import Runtime

@@ -1,4 +1,9 @@
-"""Transports and the fault policy."""
+"""Transports and the fault policy: how envelopes travel between modules (in one
+process, or over the network) and the seeded faults in front of them.
+
+May import: ``protocols``, ``random_streams``. Never physics, runtime, roles, checks,
+runs or output.
+"""
 
 from .base import Transport
 from .faults import FaultPolicy, Faults

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable, Mapping
 
-from ..lattice import unpack
+from ...physics.lattice import unpack
 from . import Violation
 
 

@@ -18,9 +18,9 @@ import os
 from collections.abc import Iterator
 from typing import Any
 
-from .lattice import pack
+from ..output.trace import FORMAT, MOVE_KINDS, VERSION, TraceError, numbered_records
+from ..physics.lattice import pack
 from .monitors import InvariantMonitor, Violation
-from .trace import FORMAT, MOVE_KINDS, VERSION, TraceError, numbered_records
 
 Cell = tuple[int, int, int]
 

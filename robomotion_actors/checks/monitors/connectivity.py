@@ -31,7 +31,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable, Mapping
 
-from ..lattice import BITS, DELTA, MASK, OFFSET, unpack
+from ...physics.lattice import BITS, DELTA, MASK, OFFSET, unpack
 from . import Violation
 
 _WINDOW_MARGINS = (2, 6)

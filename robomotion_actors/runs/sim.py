@@ -14,16 +14,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..checks.monitors import InvariantMonitor, Violation
+from ..heap import settled
+from ..output.trace import TraceWriter
+from ..physics.lattice import unpack
+from ..physics.world import World
+from ..roles import orders as o
+from ..roles.lmain import LMain
+from ..runtime import MODELS
+from ..transport import Faults
 from .builders import Layout
-from .heap import settled
-from .lattice import unpack
-from .monitors import InvariantMonitor, Violation
-from .roles import orders as o
-from .roles.lmain import LMain
-from .runtime import MODELS
-from .trace import TraceWriter
-from .transport import Faults
-from .world import World
 
 MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable, Mapping
 
-from ..lattice import BITS, DELTA, HORIZONTAL, PZ
+from ...physics.lattice import BITS, DELTA, HORIZONTAL, PZ
 from . import Violation
 
 CAPACITY = 3

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .lattice import PX, PY, PZ
-from .roles import orders as o
-from .roles.free import Free
-from .roles.lchild import LChild1, LChild2
-from .roles.lmain import LMain
-from .runtime.actor import Role
+from ..physics.lattice import PX, PY, PZ
+from ..roles import orders as o
+from ..roles.free import Free
+from ..roles.lchild import LChild1, LChild2
+from ..roles.lmain import LMain
+from ..runtime.actor import Role
 
 
 @dataclass

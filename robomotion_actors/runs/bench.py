@@ -12,7 +12,7 @@ correctness checks they carry (the flood's distances).
 - :func:`authority_bench`: granted moves per second of the lattice authority,
   and the invariant monitors' cost per step at two robot sizes.
 - :func:`cube_bench`: the Robomotion cube locomotion test through
-  :class:`~robomotion_actors.sim.Simulation`.
+  :class:`~robomotion_actors.runs.sim.Simulation`.
 """
 
 from __future__ import annotations
@@ -25,24 +25,24 @@ import time
 import tracemalloc
 from typing import Any
 
-from .authority import Authority
+from ..checks.monitors import InvariantMonitor
+from ..heap import settled
+from ..physics.authority import Authority
+from ..physics.lattice import OFFSET, OPPOSITE, PX, PY, face_between, pack, unpack
+from ..physics.world import World
+from ..random_streams import stream
+from ..roles.bench_roles import Flood, Relay
+from ..runtime import AsynchronousRuntime, SerialRuntime, SynchronousRuntime
+from ..runtime.asynchronous import TURN
 from .builders import cube
-from .heap import settled
-from .lattice import OFFSET, OPPOSITE, PX, PY, face_between, pack, unpack
-from .monitors import InvariantMonitor
-from .random_streams import stream
-from .roles.bench_roles import Flood, Relay
-from .runtime import AsynchronousRuntime, SerialRuntime, SynchronousRuntime
-from .runtime.asynchronous import TURN
 from .sim import Simulation, peak_rss_bytes
-from .world import World
 
 RING_MODELS = {"serial": SerialRuntime, "synchronous": SynchronousRuntime}
 
 
 def compiled_runtime() -> bool:
     """Is the runtime core the compiled build (``setup.py``), not pure Python?"""
-    from .runtime import base
+    from ..runtime import base
 
     return not base.__file__.endswith(".py")
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .files import atomic_path
+from ..output.files import atomic_path
 from .scenario import MODELS, Scenario, ScenarioError
 
 RESULT_COLUMNS = (

@@ -52,8 +52,8 @@ from pydantic import (
     model_validator,
 )
 
+from ..transport import Faults
 from .builders import Layout, box, cube
-from .transport import Faults
 
 MODELS = ("serial", "synchronous", "asynchronous", "wallclock")
 TIMED_MODELS = ("asynchronous", "wallclock")  # the models that read [runtime]
