@@ -139,25 +139,84 @@ def test_the_policy_draws_the_same_fates_from_the_same_seed():
     def fates(seed):
         p = FaultPolicy(faults, seed)
         return [
-            (p.message_delays(), p.turn_lost(), p.move_duration(), p.controller_delivers())
-            for _ in range(200)
-        ]
+            (p.message_delays(i % 7), p.turn_lost(i % 5), p.move_duration(i % 3),
+             p.controller_delivers(i % 2))
+            for i in range(200)
+        ]  # fmt: skip
 
     assert fates(11) == fates(11)
     assert fates(11) != fates(12)
+
+
+def test_a_fate_is_keyed_by_the_module_and_its_own_counter_not_by_the_order_of_asking():
+    """Module 3's n-th message, turn and move meet the same fate whether the other
+    modules' fates were drawn before, after or not at all (as on another host)."""
+    faults = Faults(drop=0.3, duplicate=0.3, delay_max=3, skip_turn=0.2, pause=0.1, pause_max=3,
+                    move_delay_max=4, controller_drop=0.4)  # fmt: skip
+
+    def of_module_3(p):
+        return [
+            (p.message_delays(3), p.turn_lost(3), p.move_duration(3), p.controller_delivers(3))
+            for _ in range(100)
+        ]
+
+    alone = of_module_3(FaultPolicy(faults, 5))
+    busy = FaultPolicy(faults, 5)
+    for mid in (1, 2, 4, 3000):  # other modules draw first, in any order
+        for _ in range(37):
+            busy.message_delays(mid), busy.turn_lost(mid), busy.move_duration(mid)
+    assert of_module_3(busy) == alone
+    assert busy.counter("messages", 3) == 100 and busy.counter("messages", 4) == 37
+    other = FaultPolicy(faults, 5)
+    assert [(other.message_delays(4), other.turn_lost(4)) for _ in range(100)] != [
+        a[:2] for a in alone
+    ]
 
 
 def test_the_policy_keeps_each_fate_within_its_bounds():
     """Delays in [0, delay_max], a duplicate is two copies, pauses in [1, pause_max],
     move durations in [1, move_delay_max]."""
     p = FaultPolicy(Faults(duplicate=0.5, delay_max=3, pause=0.5, pause_max=4, move_delay_max=3), 1)
-    delays = [p.message_delays() for _ in range(500)]
+    delays = [p.message_delays(i % 9) for i in range(500)]
     assert {len(d) for d in delays} == {1, 2}
     assert {x for d in delays for x in d} == {0, 1, 2, 3}
-    assert {p.turn_lost() for _ in range(500)} == {0, 1, 2, 3, 4}
-    assert {p.move_duration() for _ in range(500)} == {1, 2, 3}
-    assert FaultPolicy(Faults(drop=1.0), 1).message_delays() == ()
-    assert not FaultPolicy(Faults(controller_drop=1.0), 1).controller_delivers()
+    assert {p.turn_lost(i % 9) for i in range(500)} == {0, 1, 2, 3, 4}
+    assert {p.move_duration(i % 9) for i in range(500)} == {1, 2, 3}
+    assert FaultPolicy(Faults(drop=1.0), 1).message_delays(0) == ()
+    assert not FaultPolicy(Faults(controller_drop=1.0), 1).controller_delivers(0)
+
+
+def _within(count: int, n: int, p: float, sigmas: float = 5.0) -> bool:
+    """Is ``count`` out of ``n`` within ``sigmas`` standard deviations of ``n * p``?"""
+    sd = (n * p * (1 - p)) ** 0.5
+    return abs(count - n * p) <= sigmas * sd
+
+
+def test_the_keyed_draws_inject_the_rates_the_scenario_asks_for():
+    """Over 20,000 messages, turns and moves spread over 200 modules, each fault
+    happens at its configured rate (within 5 standard deviations), and delays and
+    durations are uniform over their ranges."""
+    f = Faults(drop=0.3, duplicate=0.1, delay_max=3, skip_turn=0.2, move_delay_max=4,
+               controller_drop=0.25)  # fmt: skip
+    p = FaultPolicy(f, 42)
+    n = 20_000
+    fates = [p.message_delays(i % 200) for i in range(n)]
+    dropped = sum(1 for d in fates if not d)
+    assert _within(dropped, n, 0.3)
+    kept = [d for d in fates if d]
+    assert _within(sum(1 for d in kept if len(d) == 2), len(kept), 0.1)
+    first = [d[0] for d in kept]
+    for v in range(4):
+        assert _within(first.count(v), len(first), 0.25)
+    assert _within(sum(1 for i in range(n) if p.turn_lost(i % 200)), n, 0.2)
+    durations = [p.move_duration(i % 200) for i in range(n)]
+    for v in (1, 2, 3, 4):
+        assert _within(durations.count(v), n, 0.25)
+    assert _within(sum(1 for i in range(n) if not p.controller_delivers(i % 200)), n, 0.25)
+    pauses = FaultPolicy(Faults(pause=0.1, pause_max=3), 42)
+    lost = [pauses.turn_lost(i % 200) for i in range(n)]
+    assert _within(sum(1 for x in lost if x), n, 0.1)
+    assert set(lost) == {0, 1, 2, 3}
 
 
 # -- each fault in a runtime --------------------------------------------------------------------

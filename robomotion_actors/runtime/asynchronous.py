@@ -92,7 +92,7 @@ class AsynchronousRuntime(Runtime):
         self.wake(m)
 
     def request_move(self, m: Module, face: int, kind: str, b: int | None) -> str | None:
-        duration = self.policy.move_duration() if self.policy is not None else 1
+        duration = self.policy.move_duration(m.id) if self.policy is not None else 1
         why = self.authority.request(m.id, face, kind, b, duration, deferred=True)
         if why is not None:
             m.moved = DENIED

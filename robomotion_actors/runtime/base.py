@@ -125,7 +125,7 @@ class Runtime:
             if self._land(m, face_in, env):
                 self.wake(m)
         elif self._lossy:
-            delays = self.policy.message_delays()  # type: ignore[union-attr]
+            delays = self.policy.message_delays(m.id)  # type: ignore[union-attr]
             if not delays:
                 self.dropped += 1
                 return
@@ -189,7 +189,7 @@ class Runtime:
         questions due for (re)transmission."""
         policy = self.policy
         if policy is not None:
-            lost = policy.turn_lost()
+            lost = policy.turn_lost(m.id)
             if lost:
                 self.pause(m, lost)
                 return

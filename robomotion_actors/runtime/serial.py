@@ -51,7 +51,7 @@ class SerialRuntime(Runtime):
         self._timers.setdefault(m.until, []).append(m)
 
     def request_move(self, m: Module, face: int, kind: str, b: int | None) -> str | None:
-        duration = self.policy.move_duration() if self.policy is not None else 1
+        duration = self.policy.move_duration(m.id) if self.policy is not None else 1
         why = self.authority.request(m.id, face, kind, b, duration)
         if why is not None:
             m.moved = DENIED

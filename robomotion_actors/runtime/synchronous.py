@@ -11,10 +11,14 @@ multi-host run reproduces exactly.
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 from ..physics.authority import Move
 from ..random_streams import stream
 from .actor import DENIED, Module
 from .base import Runtime
+
+_by_module = itemgetter(0)
 
 
 class SynchronousRuntime(Runtime):
@@ -68,6 +72,10 @@ class SynchronousRuntime(Runtime):
         if not pending:
             return
         self._requests = []
+        # A canonical order before the seeded shuffle: by module id (in one
+        # process the turns already come in that order; over several hosts the
+        # requests arrive in any order), each module's requests in its own order.
+        pending.sort(key=_by_module)
         self._rng.shuffle(pending)
         authority = self.authority
         policy = self.policy
@@ -76,7 +84,7 @@ class SynchronousRuntime(Runtime):
             for req in pending:
                 mid, face, kind, b = req
                 if authority.check(mid, face, kind, b) is None:
-                    duration = policy.move_duration() if policy is not None else 1
+                    duration = policy.move_duration(mid) if policy is not None else 1
                     authority.request(mid, face, kind, b, duration)
                 else:
                     left.append(req)
