@@ -2,13 +2,14 @@
 
 The L-main owns its L-group's status and decisions:
 
-* at the front: an alt-frontend completes its L-children, then takes the
-  true-frontend status from the L-group behind it (STOP-BEING-FRONTEND /
-  BECOME-TRUE-FRONTEND); a true-frontend starts a new L-group ahead
-  (INIT-LMAIN) once the L-group below the new place is complete (or it stands on
-  the ground) and the one to its left is (assembly goes bottom-up and sideways),
-  and tells the L-groups above and to its right when its own new L-group ahead
-  is complete (ASM-READY);
+* at the front (Algorithm 5 and Theorem 1): an alt-frontend completes its
+  L-children, then takes the true-frontend status from the L-group behind it
+  (STOP-BEING-FRONTEND / BECOME-TRUE-FRONTEND); a true-frontend starts a new
+  L-group ahead (INIT-LMAIN) only once it is complete and stands on the ground or
+  on a complete column (every L-group below it is complete), and the column to
+  its left is complete too: assembly goes bottom-up and sideways.  A front
+  L-group learns that from below and from the left: once it is complete and its
+  own column below is, it tells the L-groups above and to its right (ASM-READY);
 * at the back: once the L-group above and the one to its right have started to
   disassemble (DIS-READY), it checks the spaces behind L-child-2, itself and
   L-child-1 (and the path space) in that order, tells the L-groups below and to
@@ -28,7 +29,6 @@ from .lchild import direct
 B_WAIT, B_CHECK_CHILD2, B_CHECK_SELF, B_CHECK_CHILD1, B_CLEAR, B_TELL, B_HANDOVER = range(1, 8)
 # Phases of a frontend L-main.
 F_ASKED = 1  # true-frontend: asked the module ahead to become an L-main
-F_TOLD = 1  # alt-frontend: told the L-groups above and to the right that it is complete
 
 V_ACK, H_ACK = 1, 2
 
@@ -166,32 +166,34 @@ class LMain(Role):
         self.dirty = False
         complete = self.acks == V_ACK | H_ACK
         flags = self.flags
-        if status == o.TRUE_FRONT:
-            # Start a new L-group ahead as soon as a module stands there; the new
-            # one will wait for its own supports before it takes the front.
-            if self.phase == 0 and complete and ctx.touching(self.fwd):
-                ctx.ask(
-                    self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, flags & o.NEIGHBOURS)
-                )
-                self.phase = F_ASKED
-        elif status == o.ALT_FRONT:
+        if status == o.TRUE_FRONT or status == o.ALT_FRONT:
             if not complete:
                 return
-            if self.phase == 0:
-                # Complete: the L-groups above and to the right may take the front
-                # once they are complete too (assembly goes bottom-up and sideways).
+            if flags & o.ASM_BELOW and not flags & o.ASM_TOLD:
+                # This column is complete up to here: the L-group above may build
+                # ahead of itself, and so may the one to the right.
                 if flags & o.HAS_ABOVE:
                     ctx.ask(self.up, o.ASM_READY)
                 if flags & o.HAS_RIGHT:
                     ctx.ask(self.side, o.ASM_READY)
-                self.phase = F_TOLD
-            behind = OPPOSITE[self.fwd]
-            if (
-                flags & o.ASM_BELOW
-                and flags & o.ASM_LEFT
-                and not ctx.asking(behind, o.STOP_BEING_FRONTEND)
-            ):
-                ctx.ask(behind, o.STOP_BEING_FRONTEND)
+                self.flags = flags = flags | o.ASM_TOLD
+            if status == o.TRUE_FRONT:
+                # A new L-group ahead, once a module stands there and this L-group
+                # rests on complete columns below and to its left (paper, Theorem 1:
+                # at most one new L-group hangs off the front of a tunnel).
+                if (
+                    self.phase == 0
+                    and flags & o.ASM_BELOW
+                    and flags & o.ASM_LEFT
+                    and ctx.touching(self.fwd)
+                ):
+                    nb = flags & o.NEIGHBOURS
+                    ctx.ask(self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, nb))
+                    self.phase = F_ASKED
+            else:
+                behind = OPPOSITE[self.fwd]
+                if not ctx.asking(behind, o.STOP_BEING_FRONTEND):
+                    ctx.ask(behind, o.STOP_BEING_FRONTEND)
         else:
             self._backend(ctx, complete, dirty)
 

@@ -41,6 +41,7 @@ LCHILD1, LCHILD2 = 1, 2
 # L-main flags: neighbours that exist, and what they have told it.
 HAS_ABOVE, HAS_BELOW, HAS_LEFT, HAS_RIGHT = 1, 2, 4, 8
 DIS_UP, DIS_SIDE, ASM_BELOW, ASM_LEFT = 16, 32, 64, 128
+ASM_TOLD = 256  # a front L-main told above and right that its column is complete
 NEIGHBOURS = HAS_ABOVE | HAS_BELOW | HAS_LEFT | HAS_RIGHT
 
 MOVE_DIRECTION = int(Kind.MOVE_DIRECTION)

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..checks.monitors import InvariantMonitor, Violation
+from ..checks.monitors import FrontSkewMonitor, InvariantMonitor, Violation
 from ..heap import settled
 from ..output.trace import TraceWriter
 from ..physics.lattice import unpack
@@ -91,6 +91,7 @@ class Simulation:
         started = time.perf_counter()
         monitor = InvariantMonitor(world.occ, n) if self.monitor_every > 0 else None
         violations: list[Violation] = list(monitor.initial_check()) if monitor else []
+        skew = FrontSkewMonitor(world.pos, [r.name for r in self.layout.roles]) if monitor else None
         trace = TraceWriter(self.trace_path, self.seed, self.scenario) if self.trace_path else None
         try:
             if trace is not None:
@@ -118,6 +119,8 @@ class Simulation:
                         if rt.role_changes:
                             trace.roles(t, rt.role_changes)
                     if rt.role_changes:
+                        if skew is not None:
+                            skew.update(rt.role_changes)
                         rt.role_changes = []
                     reached = target is not None and world.sum_x - x0 >= target
                     if monitor is not None:
@@ -138,6 +141,8 @@ class Simulation:
             wall = time.perf_counter() - started
             metrics = self.metrics(t, (world.sum_x - x0) / n, reached, violations, wall)
             metrics["deadlock"] = deadlock is not None
+            # How far a tunnel's L-groups reach past the tunnel below (checks/monitors/skew.py).
+            metrics["front_skew"] = skew.worst if skew is not None else None
             if trace is not None:
                 # Measured times and memory differ from run to run: the trace keeps
                 # only what the seed determines, so the same seed gives the same bytes.

@@ -34,6 +34,7 @@ class Violation(NamedTuple):
 # The checkers import Violation from this package, so it must exist first.
 from .connectivity import ConnectivityMonitor, components, is_connected  # noqa: E402
 from .conservation import ConservationMonitor  # noqa: E402
+from .skew import FrontSkewMonitor  # noqa: E402
 from .stability import StabilityMonitor, is_stable, unstable_modules  # noqa: E402
 
 
@@ -76,6 +77,7 @@ class InvariantMonitor:
 __all__ = [
     "ConnectivityMonitor",
     "ConservationMonitor",
+    "FrontSkewMonitor",
     "InvariantMonitor",
     "StabilityMonitor",
     "Violation",

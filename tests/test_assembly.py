@@ -1,0 +1,153 @@
+"""Front assembly bottom-up (paper, Algorithm 5 and Theorem 1) and the front-skew figure.
+
+A true-frontend starts a new L-group ahead only once it rests on the ground or on a complete
+column, and the column to its left is complete; a complete front L-group whose column below is
+complete says so upwards and to the right.  The ``front_skew`` figure (checks/monitors/skew.py)
+measures the result from the world alone: how far a tunnel's L-mains reach past those of any
+tunnel below it.
+"""
+
+from __future__ import annotations
+
+import pytest
+from test_roles import FRAME, FakeContext, asks_of
+
+from robomotion_actors.checks.monitors import FrontSkewMonitor
+from robomotion_actors.physics.lattice import NZ, PX, PY, PZ, pack
+from robomotion_actors.roles import LMain
+from robomotion_actors.roles import orders as o
+from robomotion_actors.runs.builders import box
+from robomotion_actors.transport import Faults
+
+UPPER = o.HAS_BELOW  # an L-group of the second floor of a lone stack
+
+
+def test_a_true_frontend_above_an_incomplete_column_starts_nothing_ahead():
+    """A module waits ahead, the L-group is complete, but nobody below has said its column is
+    complete: no INIT-LMAIN."""
+    main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(UPPER), initialized=True)
+    ctx = FakeContext(touching={PX, PY, PZ, NZ})
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.INIT_LMAIN) == []
+
+
+def test_a_true_frontend_on_a_complete_column_starts_a_new_l_group_ahead():
+    """ASM-READY from below: the module ahead is asked to become an L-main, in this frame."""
+    main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(UPPER), initialized=True)
+    assert main.on_question(FakeContext(), NZ, o.ASM_READY, ()) == ()
+    ctx = FakeContext(touching={PX, PY, PZ, NZ})
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.INIT_LMAIN) == [PX]
+
+
+def test_a_true_frontend_on_the_ground_needs_no_word_from_below():
+    """On the ground floor the column below is complete by definition."""
+    main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(0), initialized=True)
+    ctx = FakeContext(touching={PX, PY, PZ})
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.INIT_LMAIN) == [PX]
+
+
+def test_a_true_frontend_waits_for_the_column_to_its_left():
+    """With a tunnel to its left, the ground floor waits for that column's ASM-READY too."""
+    main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(o.HAS_LEFT), initialized=True)
+    ctx = FakeContext(touching={PX, PY, PZ})
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.INIT_LMAIN) == []
+    main.on_question(FakeContext(), 3, o.ASM_READY, ())  # from -y, the left
+    ctx = FakeContext(touching={PX, PY, PZ})
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.INIT_LMAIN) == [PX]
+
+
+def test_a_complete_front_l_group_on_a_complete_column_tells_above_and_right_once():
+    """Complete, on the ground: ASM-READY up and to the right, and not again next turn."""
+    main = LMain(*FRAME, o.ALT_FRONT, o.initial_flags(o.HAS_ABOVE | o.HAS_RIGHT), True)
+    ctx = FakeContext(touching={PY, PZ})
+    main.on_tick(ctx)
+    assert sorted(asks_of(ctx, o.ASM_READY)) == [PY, PZ]
+    again = FakeContext(touching={PY, PZ})
+    main.dirty = True
+    main.on_tick(again)
+    assert asks_of(again, o.ASM_READY) == []
+
+
+def test_an_incomplete_front_l_group_tells_nobody():
+    """Until both L-children have answered INIT-LCHILD, no ASM-READY and no STOP-BEING-FRONTEND."""
+    main = LMain(*FRAME, o.ALT_FRONT, o.initial_flags(o.HAS_ABOVE))
+    ctx = FakeContext(touching={PY, PZ})
+    main.on_start(ctx)
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.ASM_READY) == [] and asks_of(ctx, o.STOP_BEING_FRONTEND) == []
+
+
+# -- the figure --------------------------------------------------------------------------------
+
+
+def lmains(cells):
+    """Positions and role names of a few L-mains (and one free module that must not count)."""
+    pos = [pack(*c) for c in cells] + [pack(9, 0, 2)]
+    return pos, ["lmain"] * len(cells) + ["free"]
+
+
+def test_front_skew_is_the_lead_of_a_tunnel_over_any_tunnel_below_it_at_either_end():
+    """Floor 0 spans x 0..3, floor 1 x 0..4 (lead 1 at +x), floor 2 x 2..6: it leads floor 0
+    by 3 at +x (not only floor 1 by 2); the free module far ahead is not a tunnel's front."""
+    cells = [(x, 0, 0) for x in range(4)] + [(x, 0, 2) for x in range(5)]
+    cells += [(x, 0, 4) for x in range(2, 7)]
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 3
+
+
+def test_front_skew_counts_a_tunnel_reaching_back_past_the_one_below():
+    """Floor 1 reaching one slice further back (x = -1) than floor 0 is a skew of 1."""
+    cells = [(x, 0, 0) for x in range(4)] + [(x, 0, 2) for x in range(-1, 4)]
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 1
+
+
+def test_front_skew_follows_role_changes_and_keeps_the_worst():
+    """An L-main added ahead on floor 1 raises the skew; its leaving lowers ``now`` only."""
+    cells = [(x, 0, 0) for x in range(4)] + [(x, 0, 2) for x in range(4)]
+    pos, names = lmains(cells)
+    pos.append(pack(5, 0, 2))
+    names.append("free")
+    monitor = FrontSkewMonitor(pos, names)
+    assert monitor.now == monitor.worst == 0
+    new = len(pos) - 1
+    assert monitor.update([(new, "lmain")]) == 2
+    assert monitor.update([(new, "free")]) == 0
+    assert monitor.worst == 2
+
+
+def test_front_skew_of_side_by_side_tunnels_is_not_a_skew():
+    """Tunnels beside each other (y = 0 and y = 2) on the ground do not lead one another."""
+    cells = [(x, 0, 0) for x in range(4)] + [(x, 2, 0) for x in range(6)]
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 0
+
+
+TALL_PAUSES = Faults(pause=0.1, pause_max=30)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_tall_box_with_pauses_keeps_its_tunnels_within_one_slice(model, seed, simulate):
+    """A box 4 x 2 x 16 (eight floors) with long pauses: before assembly went bottom-up, the
+    top floor's front ran 2 slices ahead of the ground's (serial, seeds 1 and 2); now the front
+    skew is at most 1, nothing is violated and the box still gets there."""
+    _, outcome = simulate(
+        box(4, 2, 16), model=model, seed=seed, goal=3, faults=TALL_PAUSES, max_steps=20_000
+    )
+    m = outcome.metrics
+    assert m["reached"] and not m["deadlock"] and outcome.violations == []
+    assert m["front_skew"] is not None and m["front_skew"] <= 1
+
+
+def test_the_cube_test_reports_its_front_skew(simulate):
+    """A cube of side 6 reports ``front_skew``, at most 1; without monitors it is not measured."""
+    from robomotion_actors.runs.builders import cube
+
+    _, outcome = simulate(cube(6), seed=1, goal=5)
+    assert outcome.metrics["front_skew"] <= 1
+    _, unmonitored = simulate(cube(4), seed=1, goal=3, monitor_every=0)
+    assert unmonitored.metrics["front_skew"] is None
