@@ -4,6 +4,7 @@ robomotion run [SCENARIO] [options]   one scenario, progress bar and summary tab
 robomotion sweep [options]            the cube test over sizes x seeds x models: CSV and plots
 robomotion trace verify PATH          replay a trace against SPEC 2 and SPEC 3
 robomotion trace render PATH          a picture of a trace at one step; an HTML 3D replay
+robomotion serve authority|host|router  the processes of a multi-host run over Zenoh
 robomotion bench ...                  benchmarks (``cli/bench.py``, loaded on use)
 """
 
@@ -15,6 +16,7 @@ import typer
 
 from . import render as render_cmd
 from . import run as run_cmd
+from . import serve as serve_cmd
 from . import sweep as sweep_cmd
 from . import trace as trace_cmd
 from .common import fail
@@ -30,6 +32,7 @@ app.command("run")(run_cmd.run)
 app.command("sweep")(sweep_cmd.sweep)
 trace_cmd.app.command("render")(render_cmd.render)
 app.add_typer(trace_cmd.app, name="trace")
+app.add_typer(serve_cmd.app, name="serve")
 
 
 @app.command(

@@ -26,6 +26,11 @@ class Model(StrEnum):
     wallclock = "wallclock"
 
 
+class Transport(StrEnum):
+    inprocess = "inprocess"
+    zenoh = "zenoh"
+
+
 def run(
     scenario: Annotated[
         Path | None,
@@ -49,6 +54,12 @@ def run(
         int | None, typer.Option(help="Check the invariants every K steps; 0: off.")
     ] = None,
     max_steps: Annotated[int | None, typer.Option(help="Stop after this many steps.")] = None,
+    transport: Annotated[
+        Transport, typer.Option(help="inprocess, or zenoh: the authority and --hosts hosts.")
+    ] = Transport.inprocess,
+    hosts: Annotated[
+        int, typer.Option(min=1, help="Actor host processes (--transport zenoh).")
+    ] = 1,
 ) -> None:
     """Run a scenario; exit 0 if it reached its goal with no violation and no deadlock."""
     s = _scenario(scenario)
@@ -72,9 +83,11 @@ def run(
 
     trace_path = output_path(s.output.trace, "trace") if s.output.trace else None
     json_path = output_path(s.output.json_path, "metrics file") if s.output.json_path else None
-    show_progress = not json_out and err.is_terminal
+    show_progress = not json_out and err.is_terminal and transport is Transport.inprocess
     try:
-        if show_progress:
+        if transport is Transport.zenoh:
+            outcome = _over_zenoh(s, hosts, trace_path)
+        elif show_progress:
             with ProgressBar(s) as update:
                 outcome = asyncio.run(s.to_simulation(trace_path=trace_path, progress=update).run())
         else:
@@ -85,6 +98,8 @@ def run(
         fail(f"{e.filename or 'output'}: {e.strerror or e}")
 
     result = _result(s, outcome)
+    if getattr(outcome, "fabric", None) is not None:  # --transport zenoh
+        result["zenoh"] = outcome.fabric
     if json_path is not None:
         write_json_atomically(json_path, result)
     if json_out:
@@ -93,6 +108,17 @@ def run(
         _summary(s, outcome, result, trace_path, json_path)
     if not _succeeded(result):
         raise typer.Exit(FAILED)
+
+
+def _over_zenoh(s: Scenario, hosts: int, trace_path: Path | None) -> Any:
+    """The run over Zenoh, the authority and the hosts as local processes."""
+    from robomotion_actors.services.launcher import zenoh_outcome
+    from robomotion_actors.transport.zenoh import FabricError
+
+    try:
+        return zenoh_outcome(s, hosts, trace_path=os.fspath(trace_path) if trace_path else None)
+    except FabricError as e:  # a process died, did not join, ...: one line, non-zero exit
+        fail(str(e), FAILED)
 
 
 def _scenario(path: Path | None) -> Scenario:
@@ -217,6 +243,14 @@ def _summary(
         ("messages delivered per second", f"{m['messages_per_second']:,.0f}"),
         ("moves per second", f"{m['moves_per_second']:,.0f}"),
     ]
+    if "zenoh" in m:
+        z = m["zenoh"]
+        peaks = ", ".join(f"{(b or 0) / 2**20:.0f}" for b in z["host_peak_rss_bytes"].values())
+        rows += [
+            ("zenoh hosts", f"{z['hosts']} (peak memory {peaks} MiB)"),
+            ("zenoh round, median", f"{z['round_seconds_median'] * 1e3:.2f} ms"),
+            ("zenoh frames rejected", str(sum(z["frames_rejected"].values()))),
+        ]
     if trace_path is not None:
         rows.append(("trace", str(trace_path)))
     if json_path is not None:

@@ -248,6 +248,30 @@ class OutputConfig(_Table):
     json_path: StrictStr | None = Field(default=None, alias="json")
 
 
+def _endpoints(v: list[str] | None) -> list[str] | None:
+    for e in v or ():
+        proto, sep, rest = e.partition("/")
+        if not sep or not proto or not rest:
+            raise ValueError(f"an endpoint is PROTOCOL/ADDRESS (tcp/127.0.0.1:7447), got {e!r}")
+    return v
+
+
+Endpoints = Annotated[list[StrictStr], AfterValidator(_endpoints)]
+
+
+class ZenohConfig(_Table):
+    """A multi-host run over Eclipse Zenoh (``--transport zenoh``); loopback by default.
+    Left out of the trace header: where the processes run does not shape the run."""
+
+    run_id: StrictStr | None = None  # key expressions sit under it; default: random per run
+    mode: Literal["peer", "client"] = "peer"  # of the authority and the hosts
+    listen: Endpoints | None = None  # the authority's; default tcp/127.0.0.1:<free port>
+    connect: Endpoints | None = None  # what every process connects to (a router, say)
+    config: StrictStr | None = None  # a Zenoh JSON5 file for anything else (TLS, ...)
+    key_file: StrictStr | None = None  # the run's secret key; default: a fresh random one
+    join_timeout: Annotated[StrictFloat, AfterValidator(_positive)] = 10.0  # late joiners
+
+
 class Scenario(_Table):
     """One run, as a scenario file describes it."""
 
@@ -259,6 +283,7 @@ class Scenario(_Table):
     faults: FaultsConfig = Field(default_factory=FaultsConfig)
     runtime: RuntimeConfig = Field(default_factory=RuntimeConfig)
     output: OutputConfig = Field(default_factory=OutputConfig)
+    zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
 
     @classmethod
     def default(cls) -> Scenario:
@@ -303,7 +328,7 @@ class Scenario(_Table):
     def header(self) -> dict[str, Any]:
         """The scenario as the trace header records it: everything that shapes the run
         (the goal resolved), nothing about where the results go."""
-        data = self.model_dump(mode="json", exclude={"output"})
+        data = self.model_dump(mode="json", exclude={"output", "zenoh"})
         data["run"]["goal"] = self.goal
         return data
 
@@ -440,5 +465,6 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "WorldConfig",
+    "ZenohConfig",
     "load_scenario",
 ]

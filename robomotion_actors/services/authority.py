@@ -1,0 +1,252 @@
+"""The lattice authority as a service: owns the world, the authority, the
+monitors, the trace and the metrics, and drives the rounds of the hosts.
+
+The run itself is the ordinary :class:`~robomotion_actors.runs.sim.Simulation`
+of the scenario; only its runtime is a :class:`FabricRuntime`, which, each
+round, sends the hosts the decisions of the round before (``GO``), gathers
+their move requests and role changes (``REQ``) and resolves them with the
+in-process synchronous runtime.  So the trace is the in-process one, byte for
+byte, whatever the number of hosts.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+from ..runs.scenario import Scenario
+from ..runs.sim import Outcome, Simulation, peak_rss_bytes
+from ..transport.zenoh import (
+    BYE,
+    COUNTS,
+    FINAL,
+    GO,
+    HELLO,
+    KIND_NAMES,
+    READY,
+    REQ,
+    SETUP,
+    STOP,
+    FabricError,
+)
+from .fabric import Node
+from .shard import MESSAGE_COUNTERS, recording
+
+AUTHORITY = "authority"
+
+
+def host_name(i: int) -> str:
+    """The fabric name of host ``i`` (0-based): ``h1``, ``h2``, ..."""
+    return f"h{i + 1}"
+
+
+def describe(n_hosts: int):
+    def name(who: str) -> str:
+        if who == AUTHORITY:
+            return "the authority"
+        if who.startswith("h") and who[1:].isdigit():
+            return f"host {who[1:]}/{n_hosts}"
+        return who
+
+    return name
+
+
+class FabricRuntime:
+    """What the simulation sees of the runtime, over the fabric."""
+
+    model = "synchronous"
+
+    def __init__(self, core: Any, node: Node, n_hosts: int, setup: dict, join_timeout: float):
+        self.core = core
+        self.node = node
+        self.hosts = [host_name(i) for i in range(n_hosts)]
+        self.setup = setup
+        self.join_timeout = join_timeout
+        self.world = core.world
+        self.modules = core.modules
+        self.authority = recording(core)
+        self.role_changes: list[tuple[int, str]] = []
+        self.t = 0
+        self._decided = -1  # the latest round whose decisions the hosts have
+        self._log: list = []
+        self._counts: dict[str, dict[str, int]] = {h: {} for h in self.hosts}
+        self.host_pids: dict[str, int] = {}
+        self.round_seconds: list[float] = []
+
+    # -- joining ---------------------------------------------------------------------------
+    def start(self) -> None:
+        """Wait for every host (up to the join timeout), send each its set-up,
+        and wait until each can reach all the others."""
+        node = self.node
+        deadline = time.monotonic() + self.join_timeout
+        hello: set[str] = set()
+        ready: set[str] = set()
+        while len(ready) < len(self.hosts):
+            left = deadline - time.monotonic()
+            frame = node.recv(timeout=max(left, 0.0)) if left > 0 else None
+            if frame is None:
+                missing = [h for h in self.hosts if h not in ready]
+                names = ", ".join(describe(len(self.hosts))(h) for h in missing)
+                raise FabricError(
+                    f"{names} did not join within {self.join_timeout:g} s (zenoh.join_timeout)"
+                )
+            sender, kind, payload = frame
+            if sender not in self.hosts:
+                continue
+            if kind == HELLO and sender not in hello:
+                hello.add(sender)
+                self.host_pids[sender] = int(payload[1]) if type(payload) is tuple else -1
+                node.watch(sender)
+                node.send(sender, SETUP, self.setup)
+            elif kind == READY:
+                ready.add(sender)
+        self.role_changes.clear()
+
+    # -- rounds ----------------------------------------------------------------------------
+    def _go(self, go: bool) -> None:
+        """Send every host the decisions of round ``t`` (if not sent yet) and
+        whether to take the next round's turns."""
+        t = self.t
+        log = self._log if self._decided < t else []
+        self._decided = t
+        for h in self.hosts:
+            self.node.send(h, GO, (t, log, go))
+
+    def _gather(self, kind: int, t: int) -> dict[str, Any]:
+        """One frame of ``kind`` for round ``t`` from every host (a host that sent
+        its ``FINAL`` may leave)."""
+        got: dict[str, Any] = {}
+        node = self.node
+        while len(got) < len(self.hosts):
+            sender, k, payload = node.recv()  # type: ignore[misc]
+            if sender not in self._counts:
+                continue
+            if k != kind or type(payload) is not tuple or not payload or payload[0] != t:
+                raise FabricError(
+                    f"{describe(len(self.hosts))(sender)} sent {KIND_NAMES.get(k, k)} "
+                    f"out of turn at step {t}"
+                )
+            got[sender] = payload
+            if kind == FINAL:
+                node.unwatch(sender)
+        return got
+
+    async def advance(self):
+        started = time.perf_counter()
+        self._go(True)
+        t = self.t + 1
+        core = self.core
+        a = self.authority
+        core.t = t
+        a.begin_step(t)
+        requests: list = []
+        changes: list = []
+        for _sender, (_, reqs, roles, counts) in self._gather(REQ, t).items():
+            requests += [tuple(r) for r in reqs]
+            changes += [tuple(c) for c in roles]
+            self._counts[_sender] = counts
+        # The in-process order: each round's turns run in module id order.
+        changes.sort(key=lambda c: c[0])
+        core._requests = requests
+        a.log = []
+        core._resolve()
+        a.end_step(t)
+        self._log = a.log
+        self.t = t
+        self.role_changes = changes
+        self.round_seconds.append(time.perf_counter() - started)
+        return a.moves
+
+    def counters(self) -> dict[str, int]:
+        """The in-process counters: messages and turns summed over the hosts (after
+        they replayed the last round), moves from the authority."""
+        if self._decided < self.t:
+            self._go(False)
+            for sender, payload in self._gather(COUNTS, self.t).items():
+                self._counts[sender] = payload[1]
+        total = dict.fromkeys(MESSAGE_COUNTERS, 0)
+        for counts in self._counts.values():
+            for k in MESSAGE_COUNTERS:
+                total[k] += int(counts.get(k, 0))
+        a = self.authority
+        return {
+            "messages_sent": total["messages_sent"],
+            "messages_delivered": total["messages_delivered"],
+            "messages_dropped": total["messages_dropped"],
+            "messages_unroutable": total["messages_unroutable"],
+            "messages_link_broken": total["messages_link_broken"],
+            "messages_stale": total["messages_stale"],
+            "mailbox_overflow": total["mailbox_overflow"],
+            "moves_granted": a.granted,
+            "moves_denied": sum(a.denied.values()),
+            "moves_aborted": a.aborted,
+            "turns": total["turns"],
+        }
+
+    def stop(self) -> dict[str, Any]:
+        """Tell every host to stop; their final reports by host name."""
+        for h in self.hosts:
+            self.node.send(h, STOP, (self.t,))
+        finals = {s: p[1] for s, p in self._gather(FINAL, self.t).items()}
+        for h in self.hosts:  # now they may close (a frame put just before a close may be lost)
+            self.node.send(h, BYE, (self.t,))
+        return finals
+
+
+def _stuck_placeholder(sim: Simulation):
+    def stuck_report(t: int) -> dict[str, Any]:
+        # The L-groups live on the hosts; their lists arrive with the final reports.
+        return {"step": t, "idle_steps": sim.watchdog, "lgroups": []}
+
+    return stuck_report
+
+
+async def serve_authority(
+    scenario: Scenario,
+    node: Node,
+    n_hosts: int,
+    *,
+    trace_path: str | None = None,
+    join_timeout: float = 10.0,
+) -> tuple[Outcome, dict[str, Any]]:
+    """Run ``scenario`` (synchronous model) with ``n_hosts`` hosts; the outcome
+    and the fabric's own figures (per-process memory, rejected frames, round times)."""
+    if scenario.run.model != "synchronous":
+        raise FabricError(
+            f"run.model: the authority service runs the synchronous model, not "
+            f"{scenario.run.model!r}"
+        )
+    sim = scenario.to_simulation(trace_path=trace_path)
+    setup = {"scenario": scenario.model_dump(mode="json", by_alias=True), "hosts": n_hosts}
+    rt = FabricRuntime(sim.runtime, node, n_hosts, setup, join_timeout)
+    sim.runtime = rt  # type: ignore[assignment]
+    sim.stuck_report = _stuck_placeholder(sim)  # type: ignore[method-assign]
+    outcome = await sim.run()
+    finals = rt.stop()
+    if outcome.deadlock is not None:
+        stuck = [g for f in finals.values() for g in f.get("lgroups", [])]
+        outcome.deadlock["lgroups"] = sorted(stuck, key=lambda g: g["module"])
+    rounds = sorted(rt.round_seconds)
+    fabric = {
+        "hosts": n_hosts,
+        "run_id": node.run,
+        "authority_pid": os.getpid(),
+        "authority_peak_rss_bytes": peak_rss_bytes(),
+        "host_peak_rss_bytes": {h: f.get("peak_rss_bytes") for h, f in sorted(finals.items())},
+        "host_pids": {h: f.get("pid") for h, f in sorted(finals.items())},
+        "frames_rejected": _rejected(node, finals),
+        "round_seconds_median": rounds[len(rounds) // 2] if rounds else 0.0,
+        "round_seconds_p99": rounds[min(len(rounds) - 1, int(len(rounds) * 0.99))]
+        if rounds
+        else 0.0,
+    }
+    return outcome, fabric
+
+
+def _rejected(node: Node, finals: dict[str, Any]) -> dict[str, int]:
+    total = dict(node.sealer.rejected)
+    for f in finals.values():
+        for k, v in (f.get("rejected") or {}).items():
+            total[k] = total.get(k, 0) + int(v)
+    return total

@@ -1,0 +1,325 @@
+"""The Zenoh fabric: sessions, sealed frames, and the transport of an actor host.
+
+Everything a multi-host run sends travels as one *frame* per Zenoh put, on the key
+``robomotion/<run>/<process>`` of the process it is meant for (one subscriber per
+process, routing to actors inside Python):
+
+    frame = MAC (16 bytes) + msgpack [run, sender, kind, seq, payload]
+
+The MAC is a keyed BLAKE2b of the rest under the run's secret key, so a frame
+that was forged (or sealed under another key), one sealed for another run, one
+replayed (its ``seq`` not above the last one seen from that sender) or one that
+is not well formed is dropped and counted, never acted on.  Actor messages go
+in ``MAIL`` frames whose payload holds one ``protocols.codec.encode_batch``
+frame, many actor messages per put.
+
+Sessions are opened with multicast scouting off, ``scouting/delay`` 0, on the
+endpoints given (loopback by default), and publishers that block rather than
+drop under congestion, with reliable delivery: any loss is the seeded fault
+policy's, never the network's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import msgpack
+
+from protocols import codec
+
+from .base import Transport
+
+KEY_ENV = "ROBOMOTION_ZENOH_KEY"  # the run's secret key (hex), never logged
+MAC_BYTES = 16
+PREFIX = "robomotion"
+
+# Frame kinds.
+HELLO, SETUP, READY, GO, REQ, MAIL, COUNTS, STOP, FINAL, BYE, ASK, ANSWER = range(1, 13)
+KIND_NAMES = {
+    HELLO: "hello", SETUP: "setup", READY: "ready", GO: "go", REQ: "requests", MAIL: "mail",
+    COUNTS: "counters", STOP: "stop", FINAL: "final", BYE: "bye", ASK: "ask",
+    ANSWER: "answer",
+}  # fmt: skip
+
+
+class FabricError(RuntimeError):
+    """The fabric failed: a process died, did not join in time, or a session
+    could not be opened.  The message is one line that names what failed."""
+
+
+class FrameError(ValueError):
+    """A frame was dropped; ``reason`` is one of ``REJECTED``."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+REJECTED = ("malformed", "forged", "foreign", "replayed")
+
+
+# -- the run's key ---------------------------------------------------------------------------------
+
+
+def read_key(key_file: str | None = None) -> bytes:
+    """The run's secret key: from ``key_file`` if given, else the environment
+    variable ``ROBOMOTION_ZENOH_KEY`` (hex).  :class:`FabricError` if neither."""
+    if key_file:
+        try:
+            raw = Path(key_file).read_bytes().strip()
+        except OSError as e:
+            raise FabricError(f"key file {key_file}: {e.strerror or e}") from None
+        if not raw:
+            raise FabricError(f"key file {key_file}: is empty")
+        return hashlib.sha256(raw).digest()
+    text = os.environ.get(KEY_ENV, "").strip()
+    if not text:
+        raise FabricError(f"no run key: set {KEY_ENV} (hex) or give a key file")
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise FabricError(f"{KEY_ENV} must be hex digits") from None
+    if len(key) < 16:
+        raise FabricError(f"{KEY_ENV} must hold at least 16 bytes (32 hex digits)")
+    return key
+
+
+# -- frames ----------------------------------------------------------------------------------------
+
+
+class Sealer:
+    """Seals the frames one process sends, and opens (checks) the ones it gets.
+
+    ``seq`` grows with every frame a process sends, to whichever destination, so
+    a receiver only ever accepts a higher ``seq`` from a sender than the last one;
+    what it drops it counts in ``rejected``."""
+
+    __slots__ = ("key", "run", "name", "seq", "last", "rejected")
+
+    def __init__(self, key: bytes, run: str, name: str) -> None:
+        self.key = key
+        self.run = run
+        self.name = name
+        self.seq = 0
+        self.last: dict[str, int] = {}
+        self.rejected = dict.fromkeys(REJECTED, 0)
+
+    def _mac(self, body: bytes) -> bytes:
+        return hashlib.blake2b(body, key=self.key, digest_size=MAC_BYTES).digest()
+
+    def seal(self, kind: int, payload: Any) -> bytes:
+        self.seq += 1
+        body = msgpack.packb((self.run, self.name, kind, self.seq, payload))
+        return self._mac(body) + body
+
+    def open(self, data: bytes) -> tuple[str, int, Any]:
+        """``(sender, kind, payload)`` of a frame; :class:`FrameError` (counted) if
+        it must be dropped."""
+        try:
+            return self._open(data)
+        except FrameError as e:
+            self.rejected[e.reason] += 1
+            raise
+
+    def _open(self, data: bytes) -> tuple[str, int, Any]:
+        if len(data) <= MAC_BYTES:
+            raise FrameError("malformed", f"{len(data)} bytes is too short for a frame")
+        mac, body = data[:MAC_BYTES], data[MAC_BYTES:]
+        if not hmac.compare_digest(mac, self._mac(body)):
+            raise FrameError("forged", "the MAC does not match the run's key")
+        try:
+            frame = msgpack.unpackb(body, use_list=False, raw=False, strict_map_key=False)
+        except Exception as e:  # msgpack raises several unrelated types
+            raise FrameError("malformed", f"not msgpack: {type(e).__name__}") from None
+        if type(frame) is not tuple or len(frame) != 5:
+            raise FrameError("malformed", "a frame is [run, sender, kind, seq, payload]")
+        run, sender, kind, seq, payload = frame
+        if type(run) is not str or type(sender) is not str:
+            raise FrameError("malformed", "run and sender must be strings")
+        if type(kind) is not int or kind not in KIND_NAMES or type(seq) is not int:
+            raise FrameError("malformed", f"unknown frame kind {kind!r}")
+        if run != self.run:
+            raise FrameError("foreign", f"sealed for run {run[:40]!r}")
+        if seq <= self.last.get(sender, 0):
+            raise FrameError("replayed", f"seq {seq} from {sender[:40]} was seen already")
+        self.last[sender] = seq
+        return sender, kind, payload
+
+
+# -- mail: actor messages between hosts ------------------------------------------------------------
+
+# One actor message in flight between hosts:
+# (sent in round, src, stamp, dest, face, envelope, due).
+Letter = tuple[int, int, int, int, int, tuple, int]
+
+
+def pack_mail(letters: list[Letter]) -> tuple[bytes, bytes]:
+    """The payload of a ``MAIL`` frame: one ``encode_batch`` frame of
+    ``(dest, face, envelope)`` and, beside it, the ints ``(sent, src, stamp, due)``
+    of each message."""
+    batch = codec.encode_batch((d, f, e) for _, _, _, d, f, e, _ in letters)
+    meta = msgpack.packb([x for s, src, st, _, _, _, due in letters for x in (s, src, st, due)])
+    return batch, meta
+
+
+def unpack_mail(payload: Any, n_modules: int) -> list[Letter]:
+    """The letters of a ``MAIL`` payload; :class:`FrameError` if malformed."""
+    if type(payload) is not tuple or len(payload) != 2:
+        raise FrameError("malformed", "mail is [batch, meta]")
+    batch, meta = payload
+    if type(batch) is not bytes or type(meta) is not bytes:
+        raise FrameError("malformed", "mail parts must be bytes")
+    try:
+        items = codec.decode_batch(batch)
+        ints = msgpack.unpackb(meta, use_list=False)
+    except codec.CodecError as e:
+        raise FrameError("malformed", str(e)) from None
+    except Exception as e:
+        raise FrameError("malformed", f"mail meta: {type(e).__name__}") from None
+    if type(ints) is not tuple or len(ints) != 4 * len(items):
+        raise FrameError("malformed", "mail meta must hold 4 ints a message")
+    letters = []
+    for i, (dest, face, env) in enumerate(items):
+        sent, src, stamp, due = ints[4 * i : 4 * i + 4]
+        if not all(type(x) is int and x >= 0 for x in (sent, src, stamp, due)):
+            raise FrameError("malformed", f"message {i}: bad meta")
+        if src >= n_modules or dest >= n_modules or due <= sent:
+            raise FrameError("malformed", f"message {i}: out of range")
+        letters.append((sent, src, stamp, dest, face, env, due))
+    return letters
+
+
+def _sent_src(letter: Letter) -> tuple[int, int]:
+    return letter[0], letter[1]
+
+
+class HostTransport(Transport):
+    """The transport of one actor host: envelopes to its own modules wait in
+    per-step buckets; envelopes to another host's modules are batched per host
+    and handed to ``post(host, letters)`` on :meth:`flush`, once a round.
+
+    On :meth:`release` a bucket is delivered in the canonical order
+    ``(round sent, sender id)``, each sender's messages in the order it sent
+    them: the order of the in-process synchronous run, whatever order the
+    frames of the other hosts arrived in."""
+
+    def __init__(self, host_of: Any, me: int, n_hosts: int) -> None:
+        self.now = 0
+        self.host_of = host_of  # module id -> host index (a bytes/bytearray or list)
+        self.me = me
+        self._later: dict[int, list[Letter]] = {}
+        self._out: list[list[Letter]] = [[] for _ in range(n_hosts)]
+        self._count = 0
+        self.post = None  # callable(host, letters), set by the host service
+        self.sent_remote = 0
+        self.received_remote = 0
+
+    def send(self, src: int, stamp: int, dest: int, face_in: int, env: tuple, due: int) -> None:
+        letter = (self.now, src, stamp, dest, face_in, env, due)
+        h = self.host_of[dest]
+        if h != self.me:
+            self._out[h].append(letter)
+            self.sent_remote += 1
+            return
+        self._file(letter)
+
+    def _file(self, letter: Letter) -> None:
+        due = letter[6]
+        bucket = self._later.get(due)
+        if bucket is None:
+            self._later[due] = bucket = []
+        bucket.append(letter)
+        self._count += 1
+
+    def receive(self, letters: Iterable[Letter]) -> None:
+        """Letters from another host's ``MAIL`` frame."""
+        for letter in letters:
+            self._file(letter)
+            self.received_remote += 1
+
+    def release(self, now: int) -> None:
+        self.now = now
+        if not self._later:
+            return
+        deliver = self.deliver
+        for due in sorted(d for d in self._later if d <= now):
+            bucket = self._later.pop(due)
+            self._count -= len(bucket)
+            bucket.sort(key=_sent_src)  # stable: each sender's own order is kept
+            for _, src, stamp, dest, face, env, _ in bucket:
+                deliver(src, stamp, dest, face, env)
+
+    def flush(self) -> None:
+        post = self.post
+        for h, letters in enumerate(self._out):
+            if h == self.me:
+                continue
+            self._out[h] = []
+            post(h, letters)  # type: ignore[misc]
+
+    @property
+    def in_flight(self) -> int:
+        return self._count + sum(len(x) for x in self._out)
+
+
+# -- sessions --------------------------------------------------------------------------------------
+
+
+def session_config(
+    *,
+    mode: str = "peer",
+    listen: list[str] | None = None,
+    connect: list[str] | None = None,
+    config_file: str | None = None,
+) -> Any:
+    """A Zenoh configuration: the JSON5 file if given (TLS, say), then mode and
+    endpoints, multicast scouting off and ``scouting/delay`` 0."""
+    import zenoh
+
+    if config_file:
+        try:
+            conf = zenoh.Config.from_file(config_file)
+        except Exception as e:  # zenoh raises ZError with the parser's message
+            raise FabricError(f"zenoh config {config_file}: {e}") from None
+    else:
+        conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/delay", "0")
+    if listen is not None:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if connect is not None:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+    # A process started before the one it connects to retries soon (Zenoh's
+    # default first retry after 1 s, then 2 s, would be most of a short run).
+    conf.insert_json5(
+        "connect/retry",
+        '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}',
+    )
+    return conf
+
+
+def open_session(conf: Any) -> Any:
+    """Open a session, or :class:`FabricError` with Zenoh's reason."""
+    import zenoh
+
+    try:
+        return zenoh.open(conf)
+    except Exception as e:
+        raise FabricError(f"cannot open a zenoh session: {e}") from None
+
+
+def key(run: str, name: str) -> str:
+    """The key expression of process ``name``'s inbox in run ``run``."""
+    return f"{PREFIX}/{run}/{name}"
+
+
+def alive_key(run: str, name: str = "*") -> str:
+    """The liveliness key of process ``name`` (``*``: all of them) in run ``run``."""
+    return f"{PREFIX}/{run}/alive/{name}"

@@ -1,0 +1,423 @@
+"""Multi-host runs over Eclipse Zenoh: the authority and the hosts as processes on
+loopback.
+
+Every test here bounds its waits (subprocess timeouts), uses free ports and a
+run id of its own, and checks from ``/proc`` that no process of its run is left,
+killing any it finds (and failing) so that nothing outlives the test.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import secrets
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgpack
+import pytest
+
+from robomotion_actors.services.launcher import free_port
+from robomotion_actors.transport.zenoh import (
+    GO,
+    KEY_ENV,
+    MAIL,
+    REQ,
+    FrameError,
+    HostTransport,
+    Sealer,
+    alive_key,
+    key,
+    session_config,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+CLI = [sys.executable, "-m", "cli.app"]
+RUN_TIMEOUT = 60  # seconds: any single Zenoh run in these tests
+
+
+# -- processes: find, reap, prove nothing is left ------------------------------------------------
+
+
+def processes_of(run_id: str) -> list[int]:
+    """Pids of the live processes whose command line names ``run_id``."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmd = (entry / "cmdline").read_bytes()
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if run_id.encode() in cmd and state != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
+def assert_nothing_left(run_id: str, wait: float = 3.0) -> None:
+    """No process of the run is alive (after up to ``wait`` s); kill any that is."""
+    deadline = time.monotonic() + wait
+    while processes_of(run_id) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = processes_of(run_id)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, f"processes left behind: {left}"
+
+
+def scenario_file(tmp_path: Path, run_id: str, *, size: int = 6, extra: str = "") -> Path:
+    p = tmp_path / "scenario.toml"
+    p.write_text(
+        f"""
+name = "zenoh-test"
+[world]
+size = {size}
+[run]
+model = "synchronous"
+seed = 3
+[faults]
+drop = 0.2
+duplicate = 0.1
+[zenoh]
+run_id = "{run_id}"
+join_timeout = 10.0
+{extra}
+"""
+    )
+    return p
+
+
+def new_run_id() -> str:
+    return "t" + secrets.token_hex(6)
+
+
+def trace_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def run_cli(args: list[str], run_id: str, **kw) -> subprocess.CompletedProcess:
+    try:
+        return subprocess.run(
+            [*CLI, *args], capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT, **kw
+        )
+    finally:
+        assert_nothing_left(run_id)
+
+
+# -- the trace: the in-process one, for any number of hosts ------------------------------------
+
+
+@pytest.fixture(scope="module")
+def in_process_trace(tmp_path_factory) -> str:
+    tmp = tmp_path_factory.mktemp("inprocess")
+    s = scenario_file(tmp, "unused")
+    r = subprocess.run(
+        [*CLI, "run", str(s), "--trace", str(tmp / "t.jsonl"), "--json"],
+        capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return trace_hash(tmp / "t.jsonl")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hosts", [1, 2, 3])
+def test_a_synchronous_run_over_zenoh_gives_the_in_process_trace(tmp_path, hosts, in_process_trace):
+    """The s = 6 cube with drop 0.2 and duplicate 0.1 over 1, 2 and 3 host processes
+    writes the in-process synchronous trace byte for byte, prints the same --json
+    object (plus the fabric's figures), and leaves no process behind."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id)
+    trace = tmp_path / "t.jsonl"
+    r = run_cli(
+        ["run", str(s), "--transport", "zenoh", "--hosts", str(hosts), "--trace", str(trace),
+         "--json"], run_id,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["reached"] and result["violations"] == 0
+    assert result["zenoh"]["hosts"] == hosts
+    assert len(result["zenoh"]["host_peak_rss_bytes"]) == hosts
+    assert sum(result["zenoh"]["frames_rejected"].values()) == 0
+    assert trace_hash(trace) == in_process_trace
+
+
+def test_a_zenoh_run_refuses_a_model_it_cannot_reproduce(tmp_path):
+    """--transport zenoh with the serial model is a one-line error, and starts nothing."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id)
+    r = run_cli(["run", str(s), "--model", "serial", "--transport", "zenoh"], run_id)
+    assert r.returncode != 0
+    assert r.stderr.strip().count("\n") == 0
+    assert r.stderr.startswith("robomotion: ") and "synchronous" in r.stderr
+
+
+# -- the fabric's own faults -----------------------------------------------------------------
+
+
+def start_services(tmp_path: Path, run_id: str, hosts: int, *, size: int, late: float = 0.0,
+                   start_hosts: int | None = None, join_timeout: float = 10.0):  # fmt: skip
+    """The authority and the hosts as children of the test (so their exit codes can
+    be read); returns (endpoint, key hex, processes by name)."""
+    s = scenario_file(tmp_path, run_id, size=size)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    secret = secrets.token_hex(32)
+    env = {**os.environ, KEY_ENV: secret}
+    common = ["--run-id", run_id, "--join-timeout", str(join_timeout)]
+    procs = {
+        "authority": subprocess.Popen(
+            [*CLI, "serve", "authority", str(s), "--hosts", str(hosts), "--listen", endpoint,
+             "--result", str(tmp_path / "result.json"), "--trace", str(tmp_path / "t.jsonl"),
+             *common],
+            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+    }  # fmt: skip
+    for i in range(start_hosts if start_hosts is not None else hosts):
+        if late and i == hosts - 1:
+            time.sleep(late)
+        procs[f"h{i + 1}"] = subprocess.Popen(
+            [*CLI, "serve", "host", "--shard", f"{i + 1}/{hosts}", "--connect", endpoint,
+             "--listen", "tcp/127.0.0.1:0", *common],
+            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+    return endpoint, secret, procs
+
+
+def reap(procs: dict, run_id: str, timeout: float = RUN_TIMEOUT) -> dict[str, tuple[int, str]]:
+    """Wait for every process (killing the rest at the timeout): name -> (code, stderr)."""
+    out = {}
+    deadline = time.monotonic() + timeout
+    try:
+        for name, p in procs.items():
+            try:
+                _, err = p.communicate(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                _, err = p.communicate()
+            out[name] = (p.returncode, err)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        assert_nothing_left(run_id)
+    return out
+
+
+def wait_for_round(endpoint: str, run_id: str, secret: bytes, k: int, seconds: float = 20) -> None:
+    """Until the authority sends host 1 the decisions of round ``k`` (seen from a
+    session of the test's own, subscribed to host 1's inbox): the run is under way."""
+    import zenoh
+
+    session = zenoh.open(session_config(listen=["tcp/127.0.0.1:0"], connect=[endpoint]))
+    try:
+        sub = session.declare_subscriber(key(run_id, "h1"), zenoh.handlers.FifoChannel(1 << 16))
+        spy = Sealer(secret, run_id, "spy")
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            sample = sub.try_recv()
+            if sample is None:
+                time.sleep(0.005)
+                continue
+            try:
+                sender, kind, payload = spy.open(sample.payload.to_bytes())
+            except FrameError:
+                continue
+            if sender == "authority" and kind == GO and payload[0] >= k:
+                sub.undeclare()
+                return
+        raise AssertionError(f"round {k} never came")
+    finally:
+        session.close()
+
+
+@pytest.mark.parametrize("victim", ["h2", "authority"])
+def test_a_killed_process_ends_the_run_within_a_second_and_every_process_exits_non_zero(
+    tmp_path, victim
+):
+    """SIGKILL of a host (or of the authority) mid-run: every other process exits
+    non-zero within 1 s, the survivors name the dead one, and nothing is left."""
+    run_id = new_run_id()
+    endpoint, secret, procs = start_services(tmp_path, run_id, 2, size=12)
+    wait_for_round(endpoint, run_id, bytes.fromhex(secret), 5)
+    assert all(p.poll() is None for p in procs.values()), "the run ended before the kill"
+    procs[victim].send_signal(signal.SIGKILL)
+    killed_at = time.monotonic()
+    others = [n for n in procs if n != victim]
+    for n in others:
+        try:
+            procs[n].wait(timeout=1.0 - (time.monotonic() - killed_at) + 0.05)
+        except subprocess.TimeoutExpired:
+            pass
+    elapsed = time.monotonic() - killed_at
+    done = reap(procs, run_id, timeout=5)
+    assert elapsed <= 1.05, f"the others took {elapsed:.2f} s"
+    for n in others:
+        code, err = done[n]
+        assert code != 0, n
+        lines = [x for x in err.splitlines() if x.strip()]
+        assert len(lines) == 1 and lines[0].startswith("robomotion: "), err
+    dead = "host 2/2" if victim == "h2" else "the authority"
+    assert dead in done["authority" if victim == "h2" else "h1"][1]
+
+
+def test_the_launcher_stops_everything_and_names_the_host_that_died(tmp_path):
+    """robomotion run --transport zenoh: a host SIGKILLed mid-run ends the run with one
+    line naming it, a non-zero exit, and no process left."""
+    run_id = new_run_id()
+    port = free_port()
+    (tmp_path / "key").write_text(secrets.token_hex(32))
+    s = scenario_file(
+        tmp_path, run_id, size=12,
+        extra=f'listen = ["tcp/127.0.0.1:{port}"]\nkey_file = "{tmp_path / "key"}"',
+    )  # fmt: skip
+    trace = tmp_path / "t.jsonl"
+    p = subprocess.Popen(
+        [*CLI, "run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(trace)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        secret = hashlib.sha256((tmp_path / "key").read_bytes().strip()).digest()
+        wait_for_round(f"tcp/127.0.0.1:{port}", run_id, secret, 5)
+        hosts = [pid for pid in processes_of(run_id) if b"--shard\x002/2" in _cmdline(pid)]
+        assert len(hosts) == 1, "host 2 not found"
+        os.kill(hosts[0], signal.SIGKILL)
+        _, err = p.communicate(timeout=10)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+        assert_nothing_left(run_id)
+    assert p.returncode != 0
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("robomotion: host 2/2") and "SIGKILL" in lines[0]
+    assert not trace.exists()  # no half-written trace under its name
+
+
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def test_a_late_host_is_waited_for_and_one_that_never_comes_is_named(tmp_path):
+    """A host that joins 1.5 s late is waited for (the run completes); with a join
+    timeout of 1 s and a host that never starts, the authority names it and exits
+    non-zero, and the host that did come exits non-zero too."""
+    run_id = new_run_id()
+    _, _, procs = start_services(tmp_path, run_id, 2, size=4, late=1.5)
+    done = reap(procs, run_id)
+    assert all(code == 0 for code, _ in done.values()), done
+
+    run_id = new_run_id()
+    _, _, procs = start_services(tmp_path, run_id, 2, size=4, start_hosts=1, join_timeout=1.0)
+    done = reap(procs, run_id, timeout=15)
+    code, err = done["authority"]
+    assert code != 0 and "host 2/2 did not join within 1 s" in err
+    assert done["h1"][0] != 0
+
+
+# -- security: frames that must be dropped -------------------------------------------------------
+
+
+def test_forged_foreign_replayed_and_malformed_frames_are_counted_and_ignored(tmp_path):
+    """Frames sent from a separate Zenoh session to a host and to the authority: a
+    forged MAC, a frame of another run, a replay of an authority frame, and
+    garbage under the right key, are all dropped and counted; the run completes
+    with the same trace as an undisturbed one."""
+    import zenoh
+
+    run_id = new_run_id()
+    endpoint, secret, procs = start_services(tmp_path, run_id, 2, size=8)
+    k = bytes.fromhex(secret)
+    sent = {"forged": 0, "foreign": 0, "replayed": 0, "malformed": 0}
+    session = zenoh.open(session_config(listen=["tcp/127.0.0.1:0"], connect=[endpoint]))
+    try:
+        pubs = [session.declare_publisher(key(run_id, n)) for n in ("h1", "authority")]
+        deadline = time.monotonic() + 10
+        while not all(p.matching_status.matching for p in pubs):
+            assert time.monotonic() < deadline, "the run's inboxes never appeared"
+            time.sleep(0.005)
+        wait_for_round(endpoint, run_id, k, 3)  # every process has sent frames by now
+        assert all(p.poll() is None for p in procs.values()), "the run ended too soon"
+        wrong = Sealer(secrets.token_bytes(32), run_id, "authority")
+        other_run = Sealer(k, run_id + "x", "authority")
+        for pub, sender in zip(pubs, ("authority", "h1"), strict=True):
+            replay = Sealer(k, run_id, sender)  # its seq 1: sent long ago
+            for _ in range(3):
+                pub.put(wrong.seal(REQ, (1, (), (), {})))
+                pub.put(other_run.seal(REQ, (1, (), (), {})))
+                pub.put(b"\x01\x02")
+                body = b"\xc1not msgpack"
+                mac = hashlib.blake2b(body, key=k, digest_size=16).digest()
+                pub.put(mac + body)
+                sent["forged"] += 1
+                sent["foreign"] += 1
+                sent["malformed"] += 2
+            pub.put(replay.seal(MAIL, (0, (b"", b""))))
+            sent["replayed"] += 1
+        for pub in pubs:
+            pub.undeclare()
+    finally:
+        session.close()
+    done = reap(procs, run_id)
+    assert all(code == 0 for code, _ in done.values()), done
+    doc = json.loads((tmp_path / "result.json").read_text())
+    assert doc["zenoh"]["frames_rejected"] == sent
+    assert doc["metrics"]["reached"] and doc["metrics"]["violations"] == 0
+    r = subprocess.run(
+        [*CLI, "run", str(tmp_path / "scenario.toml"), "--trace", str(tmp_path / "p.jsonl")],
+        capture_output=True, timeout=RUN_TIMEOUT, cwd=ROOT,
+    )  # fmt: skip
+    assert r.returncode == 0
+    assert trace_hash(tmp_path / "t.jsonl") == trace_hash(tmp_path / "p.jsonl")
+
+
+def test_a_sealed_frame_opens_only_under_its_key_run_and_sequence():
+    """The frame codec alone: a round trip; the wrong key, another run, a replay and
+    garbage each raise a FrameError of their reason, and are counted."""
+    k = secrets.token_bytes(32)
+    a, b = Sealer(k, "r1", "authority"), Sealer(k, "r1", "h1")
+    frame = a.seal(REQ, (1, (2, 3)))
+    assert b.open(frame) == ("authority", REQ, (1, (2, 3)))
+    cases = {
+        "replayed": frame,
+        "forged": Sealer(secrets.token_bytes(32), "r1", "authority").seal(REQ, ()),
+        "foreign": Sealer(k, "r2", "authority").seal(REQ, ()),
+        "malformed": b"short",
+    }
+    for reason, data in cases.items():
+        with pytest.raises(FrameError) as e:
+            b.open(data)
+        assert e.value.reason == reason
+    body = msgpack.packb(("r1", "authority", 999, 5, None))  # a kind nobody knows
+    with pytest.raises(FrameError, match="malformed"):
+        b.open(hashlib.blake2b(body, key=k, digest_size=16).digest() + body)
+    assert b.rejected == {"malformed": 2, "forged": 1, "foreign": 1, "replayed": 1}
+    assert alive_key("r1", "h1") == "robomotion/r1/alive/h1"
+
+
+def test_a_host_delivers_a_bucket_in_the_canonical_order_whatever_the_arrival_order():
+    """Letters from other hosts arrive in any order; a bucket is delivered by (round
+    sent, sender), each sender's letters in its own order, local ones included."""
+    t = HostTransport(bytes([0, 0, 1, 1]), 0, 2)
+    got = []
+    t.bind(lambda src, stamp, dest, face, env: got.append((src, env[1])))
+    t.now = 4
+    t.send(1, 0, 0, 2, (0, 10, 0, ()), 6)  # local, sent in round 4
+    t.receive([(5, 3, 0, 0, 1, (0, 30, 0, ()), 6), (4, 3, 0, 0, 1, (0, 31, 0, ()), 6)])
+    t.receive([(4, 2, 0, 1, 1, (0, 20, 0, ()), 6), (4, 2, 0, 1, 1, (0, 21, 0, ()), 6)])
+    t.send(0, 0, 1, 3, (0, 1, 0, ()), 6)
+    t.release(6)
+    assert got == [(0, 1), (1, 10), (2, 20), (2, 21), (3, 31), (3, 30)]
+    assert t.in_flight == 0
