@@ -22,17 +22,44 @@ def write(
     scenario: dict[str, Any] | None = None,
     end: int | None = None,
     metrics: dict[str, Any] | None = None,
+    incomplete: bool = False,
 ) -> Path:
-    with TraceWriter(path, seed=7, scenario=scenario or {"name": "tiny"}) as w:
-        w.init([(i, *c, "free") for i, c in enumerate(cells)])
-        for t, moves in steps:
-            w.step(t, moves)
-        w.end(end if end is not None else (steps[-1][0] if steps else 0), metrics or {})
+    """A trace of ``cells`` and ``steps``; its end metrics are ``metrics`` if given,
+    else the figures the replay recomputes (so that a test of the moves is one of
+    the moves alone)."""
+    scenario = {"name": "tiny", "run": {"goal": 100, "monitor_every": 1}, **(scenario or {})}
+    t_end = end if end is not None else (steps[-1][0] if steps else 0)
+
+    def put(figures: dict[str, Any]) -> None:
+        with TraceWriter(path, seed=7, scenario=scenario) as w:
+            w.init([(i, *c, "free") for i, c in enumerate(cells)])
+            for t, moves in steps:
+                w.step(t, moves)
+            w.end(t_end, figures, incomplete=incomplete)
+
+    put(metrics or {})
+    if metrics is None:
+        try:
+            put(verify_trace(path)["recomputed"])
+        except TraceError:
+            pass  # a test of a broken file: no figures to state
     return path
 
 
 def replay(tmp_path: Path, cells: list[Cell], steps: list[tuple[int, list[Any]]], **kw: Any):
     return verify_trace(write(tmp_path / "run.jsonl", cells, steps, **kw))
+
+
+def tamper(path: Path, *, t: int | None = None, **changes: Any) -> Path:
+    """The trace at ``path`` with its end record's metrics (and ``t``) changed."""
+    lines = path.read_text().splitlines()
+    end = json.loads(lines[-1])
+    end["metrics"].update(changes)
+    if t is not None:
+        end["t"] = t
+    lines[-1] = json.dumps(end)
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def reasons(summary: dict[str, Any]) -> list[str]:
@@ -117,7 +144,7 @@ def test_records_out_of_order_are_an_error(tmp_path: Path) -> None:
     path = write(tmp_path / "t.jsonl", [(0, 0, 0), (1, 0, 0)], [])
     header, init, end = path.read_text().splitlines()
     path.write_text("\n".join([init, header, end]) + "\n")
-    with pytest.raises(TraceError, match="first record must be the header"):
+    with pytest.raises(TraceError, match="first record must be a robomotion-trace header"):
         verify_trace(path)
     step = json.dumps({"type": "step", "t": 1, "moves": []})
     path.write_text("\n".join([header, init, step, step, end]) + "\n")
@@ -173,7 +200,6 @@ def test_a_push_moves_the_module_ahead_too(tmp_path: Path) -> None:
         tmp_path,
         [(0, 0, 0), (1, 0, 0)],
         [(1, [[0, [0, 0, 0], [1, 0, 0], "push", 1]])],
-        metrics={"steps": 1, "distance": 1.0, "actuations": 2},
     )
     assert summary["ok"], summary
     assert summary["actuations"] == 2
@@ -291,12 +317,11 @@ def test_a_trace_that_becomes_unstable_is_reported(tmp_path: Path) -> None:
 
 
 def test_tampered_end_metrics_are_reported(tmp_path: Path) -> None:
-    """The end record's steps, distance and actuations must match the replay."""
-    summary = replay(
-        tmp_path,
-        [(0, 0, 0), (1, 0, 0), (0, 1, 0)],
+    """The end record's distance must match the replay's."""
+    path = write(
+        tmp_path / "run.jsonl", [(0, 0, 0), (1, 0, 0), (0, 1, 0)],
         [(1, [[1, [1, 0, 0], [1, 1, 0], "slide"]])],
-        metrics={"steps": 1, "distance": 0.5, "actuations": 1},
-    )
+    )  # fmt: skip
+    summary = verify_trace(tamper(path, distance=0.5))
     assert not summary["ok"]
     assert summary["metrics_mismatch"] == [{"metric": "distance", "recorded": 0.5, "replayed": 0.0}]

@@ -18,8 +18,9 @@ import os
 from collections.abc import Iterator
 from typing import Any
 
-from ..output.trace import FORMAT, MOVE_KINDS, VERSION, TraceError, numbered_records
+from ..output.trace import TraceError, numbered_records
 from ..physics.lattice import pack
+from .goal import ScenarioUnreadable, expectations
 from .monitors import InvariantMonitor, Violation
 
 Cell = tuple[int, int, int]
@@ -173,141 +174,117 @@ def _judge_carry(
     return ("; ".join(reasons) or None), steps
 
 
-def _parse_move(move: Any, where: str, n: int) -> tuple[int, Cell, Cell, str, int | None]:
-    """The fields of one recorded move; ``TraceError`` if its shape is wrong."""
-    if not isinstance(move, list) or len(move) < 4:
-        raise TraceError(f"{where}: a move must be [id, [x,y,z], [x,y,z], kind, ...]")
+def _parse_move(move: list[Any]) -> tuple[int, Cell, Cell, str, int | None]:
+    """The fields of one recorded move (its shape was checked by the trace reader)."""
     mid, src, dest, kind = move[:4]
-    if kind not in MOVE_KINDS:
-        raise TraceError(f"{where}: unknown move kind {kind!r}")
-    carry = kind in ("push", "pull")
-    if len(move) != (5 if carry else 4):
-        raise TraceError(f"{where}: a {kind} move has {5 if carry else 4} fields, not {len(move)}")
-    partner = move[4] if carry else None
-    if not _is_int(mid) or not 0 <= mid < n:
-        raise TraceError(f"{where}: {mid!r} is not a module id")
-    if carry and not _is_int(partner):
-        raise TraceError(f"{where}: {partner!r} is not a module id")
-    return mid, _cell(src, where), _cell(dest, where), kind, partner
+    partner = move[4] if kind in ("push", "pull") else None
+    return mid, (src[0], src[1], src[2]), (dest[0], dest[1], dest[2]), kind, partner
 
 
 def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _cell(v: Any, where: str) -> Cell:
-    if not isinstance(v, list) or len(v) != 3 or not all(_is_int(a) for a in v):
-        raise TraceError(f"{where}: {v!r} is not a cell [x, y, z]")
-    return (v[0], v[1], v[2])
-
-
-def _read_init(record: dict[str, Any], where: str) -> list[Cell]:
-    modules = record.get("modules")
-    if not isinstance(modules, list) or not modules:
-        raise TraceError(f"{where}: init has no modules")
-    cells: dict[int, Cell] = {}
-    taken: dict[Cell, int] = {}
-    for entry in modules:
-        if (
-            not isinstance(entry, list)
-            or len(entry) != 5
-            or not all(_is_int(a) for a in entry[:4])
-            or not isinstance(entry[4], str)
-        ):
-            raise TraceError(f"{where}: init module {entry!r} is not [id, x, y, z, role]")
-        mid, x, y, z = entry[:4]
-        if mid in cells:
-            raise TraceError(f"{where}: module id {mid} appears twice in init")
-        if z < 0:
-            raise TraceError(f"{where}: module {mid} starts below the ground at {[x, y, z]}")
-        if (x, y, z) in taken:
-            raise TraceError(f"{where}: modules {taken[(x, y, z)]} and {mid} share {[x, y, z]}")
-        cells[mid] = (x, y, z)
-        taken[(x, y, z)] = mid
-    if set(cells) != set(range(len(cells))):
-        raise TraceError(f"{where}: module ids are not 0..{len(cells) - 1}")
-    return [cells[i] for i in range(len(cells))]
+def _multiples(k: int, lo: int, hi: int) -> int:
+    """How many steps ``t`` in ``lo..hi`` have ``t % k == 0`` (none if the range is empty)."""
+    return max(0, hi // k - (lo - 1) // k) if hi >= lo else 0
 
 
 def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Replay a trace and report whether it is legal and violation-free.
+    """Replay a trace and report whether it is legal, violation-free and consistent.
 
-    The summary holds ``ok``; ``steps`` (T, the end record's step), ``moves``,
-    ``actuations`` (push and pull count 2) and ``distance`` (mean x at the end minus
-    mean x at init) as replayed; ``modules``; ``illegal_count`` and the first
-    ``illegal_moves`` (step, index in the step, module, reason); ``violations``, per
-    kind the number of time steps ``0..T`` at whose end the invariant fails (a step
-    the trace leaves out keeps the configuration of the step before); the
-    ``first_violations``; and ``metrics_mismatch``, for each of ``steps``,
-    ``distance`` and ``actuations`` present in the end metrics that the replay
-    contradicts (distance within 1e-9).
+    The summary holds ``ok``; ``complete`` (false when the end record says the run
+    was stopped early: then everything present is checked, and a legal and
+    consistent trace is still ``ok``); ``steps`` (T, the end record's step),
+    ``moves``, ``actuations`` (push and pull count 2) and ``distance`` (mean x at
+    the end minus mean x at init) as replayed; ``modules``; ``goal`` and
+    ``reached_at`` (the first step at which the distance reached the goal);
+    ``illegal_count`` and the first ``illegal_moves`` (step, index in the step,
+    module, reason); ``violations``, per kind the number of time steps ``0..T`` at
+    whose end the invariant fails (a step the trace leaves out keeps the
+    configuration of the step before); the ``first_violations``; ``recomputed``,
+    every figure of the end metrics as the replay finds it; and
+    ``metrics_mismatch``, one entry for each figure the end record states (or
+    must state) that the replay contradicts.
+
+    The run's violations as the simulator counts them (``recomputed``'s
+    ``violations``) are those of the steps its monitors sampled: step 0, every
+    ``monitor_every``-th step, the step the goal was reached, and the last step if
+    it moved since the last sample.  A Robomotion trace with any violation is not
+    ``ok``; a baseline's (``algorithm`` other than ``robomotion``) must only count
+    them right.
     """
     name = os.fspath(path)
     records = numbered_records(name)
-
-    number, header = next(records, (0, None))
-    if header is None:
-        raise TraceError(f"{name}: empty trace")
-    if header["type"] != "header":
-        raise TraceError(f"{name}:{number}: the first record must be the header")
-    if header.get("format") != FORMAT or header.get("version") != VERSION:
-        raise TraceError(f"{name}:{number}: not a {FORMAT} version {VERSION} header")
-    scenario = header.get("scenario")
-    if not isinstance(scenario, dict) or "seed" not in header:
-        raise TraceError(f"{name}:{number}: the header needs a seed and a scenario object")
-    convex = scenario.get("convex_transitions") is True
-
-    number, init = next(records, (number, None))
-    if init is None or init["type"] != "init":
-        raise TraceError(f"{name}:{number + (init is None)}: the second record must be init")
-    cells = _read_init(init, f"{name}:{number}")
+    _, header = next(records)  # the reader guarantees a header, then an init
+    where, init = next(records)
+    cells = [(m[1], m[2], m[3]) for m in sorted(init["modules"])]
     n = len(cells)
+    scenario = header["scenario"]
+    try:
+        expect = expectations(scenario, n)
+    except ScenarioUnreadable as e:
+        raise TraceError(f"{where.rpartition(':')[0] or name}: {e}") from None
+    convex = scenario.get("convex_transitions") is True
     world = _Lattice(cells)
     start_x = world.sum_x
     monitor = InvariantMonitor(world.packed, n)
+    every = expect.monitor_every
 
     illegal: list[dict[str, Any]] = []
     illegal_count = 0
     moves = actuations = 0
+    by_kind: dict[str, int] = {}
     counts = dict.fromkeys(_KINDS, 0)
+    sampled = dict.fromkeys(_KINDS, 0)  # the violations as the run's monitors saw them
     first: list[Violation] = []
     failing: set[str] = set()  # kinds violated by the configuration as it stands
-    checked_t = 0  # the step whose end configuration ``failing`` describes
     last_t = 0
-    end: dict[str, Any] | None = None
+    last_moved = 0  # the last step with a move
+    unsampled_moves = False  # moves since the monitors' last sample
+    reached_at: int | None = None
+    after_goal: int | None = None  # a step recorded after the goal was reached
+    end: dict[str, Any] = {}
 
-    def tally(found: list[Violation], t: int) -> None:
-        nonlocal failing, checked_t
+    def tally(found: list[Violation]) -> None:
+        nonlocal failing
         failing = {v.kind for v in found}
         for kind in failing:
             counts[kind] += 1
-        checked_t = t
         first.extend(found[: MAX_LISTED - len(first)])
 
-    tally(monitor.initial_check(0), 0)
+    def sample(times: int = 1) -> None:
+        if every:
+            for kind in failing:
+                sampled[kind] += times
 
-    for number, record in records:
-        where = f"{name}:{number}"
+    tally(monitor.initial_check(0))
+    sample()
+
+    for _, record in records:
         kind = record["type"]
-        if end is not None:
-            raise TraceError(f"{where}: a {kind!r} record after the end record")
         if kind == "step":
-            t = record.get("t")
-            if not _is_int(t) or t <= last_t:
-                raise TraceError(f"{where}: step t={t!r} does not follow step {last_t}")
-            step_moves = record.get("moves")
-            if not isinstance(step_moves, list):
-                raise TraceError(f"{where}: step has no moves list")
+            t = record["t"]
+            # the omitted steps last_t+1 .. t-1 kept the previous configuration
+            for k in failing:
+                counts[k] += t - last_t - 1
+            if every:
+                skipped = _multiples(every, last_t + 1, t - 1)
+                sample(skipped)
+                unsampled_moves = unsampled_moves and not skipped
+            if reached_at is not None and after_goal is None:
+                after_goal = t
             busy: set[int] = set()
             changed: set[int] = set()
-            for index, move in enumerate(step_moves):
-                mid, src, dest, how, partner = _parse_move(move, where, n)
+            for index, move in enumerate(record["moves"]):
+                mid, src, dest, how, partner = _parse_move(move)
                 if partner is None:
                     reason, steps = _judge_free(world, mid, src, dest, how, busy, convex)
                 else:
                     reason, steps = _judge_carry(world, mid, src, dest, how, partner, busy)
                 moves += 1
                 actuations += _ACTUATIONS[how]
+                by_kind[how] = by_kind.get(how, 0) + 1
                 if reason is not None:
                     illegal_count += 1
                     if len(illegal) < MAX_LISTED:
@@ -316,61 +293,65 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
                     world.move(who, cell, changed)
                     busy.add(who)
                 busy.add(mid)
-            for kind in failing:  # the omitted steps kept the previous configuration
-                counts[kind] += t - checked_t - 1
-            tally(monitor.check(t, changed), t)
+            tally(monitor.check(t, changed))
+            if changed:
+                last_moved = t
+            now_reached = reached_at is None and expect.reached(world.sum_x, start_x)
+            if now_reached:
+                reached_at = t
+            if every and (now_reached or t % every == 0):
+                sample()
+                unsampled_moves = False
+            else:
+                unsampled_moves = unsampled_moves or bool(changed)
             last_t = t
-        elif kind == "roles":
-            changes = record.get("changes")
-            if not _is_int(record.get("t")) or not isinstance(changes, list):
-                raise TraceError(f"{where}: roles needs an integer t and a changes list")
-            for change in changes:
-                if (
-                    not isinstance(change, list)
-                    or len(change) != 2
-                    or not _is_int(change[0])
-                    or not 0 <= change[0] < n
-                    or not isinstance(change[1], str)
-                ):
-                    raise TraceError(f"{where}: role change {change!r} is not [id, role]")
         elif kind == "end":
-            t = record.get("t")
-            if not _is_int(t) or t < last_t:
-                raise TraceError(f"{where}: end t={t!r} is before the last step {last_t}")
-            if not isinstance(record.get("metrics"), dict):
-                raise TraceError(f"{where}: end has no metrics object")
             end = record
-        elif kind in ("header", "init"):
-            raise TraceError(f"{where}: a second {kind!r} record")
-        # Records of other types are extensions this version does not know: skipped.
-    if end is None:
-        raise TraceError(f"{name}: no end record (truncated trace?)")
+        # roles records change nothing physical
 
+    complete = end.get("incomplete") is not True
     steps_total = end["t"]
-    for kind in failing:
-        counts[kind] += steps_total - checked_t
-    distance = (world.sum_x - start_x) / n
-    replayed = {"steps": steps_total, "distance": distance, "actuations": actuations}
-    mismatch = []
+    for k in failing:
+        counts[k] += steps_total - last_t
+    if every:
+        skipped = _multiples(every, last_t + 1, steps_total)
+        sample(skipped)
+        if unsampled_moves and not skipped:
+            sample()
     metrics = end["metrics"]
-    for key, value in replayed.items():
-        if key not in metrics:
-            continue
-        recorded = metrics[key]
-        if key == "distance":
-            same = isinstance(recorded, int | float) and abs(recorded - value) <= 1e-9
-        else:
-            same = _is_int(recorded) and recorded == value
-        if not same:
-            mismatch.append({"metric": key, "recorded": recorded, "replayed": value})
-
+    recomputed = _recomputed(
+        header,
+        scenario,
+        expect,
+        steps_total,
+        world.sum_x - start_x,
+        reached_at,
+        actuations,
+        by_kind,
+        sampled,
+    )
+    mismatch = _mismatches(metrics, recomputed, scenario, n)
+    if reached_at is not None and (after_goal is not None or steps_total != reached_at):
+        mismatch.append(
+            {
+                "metric": "T",
+                "recorded": steps_total,
+                "replayed": reached_at,
+                "why": "the run must end at the first step at which the goal is reached",
+            }
+        )
+    mismatch += _ending_mismatches(metrics, scenario, complete, reached_at, steps_total, last_moved)
+    violated = any(counts.values()) and not expect.violations_allowed
     return {
-        "ok": not illegal_count and not any(counts.values()) and not mismatch,
+        "ok": not illegal_count and not violated and not mismatch,
+        "complete": complete,
         "steps": steps_total,
         "moves": moves,
         "actuations": actuations,
-        "distance": distance,
+        "distance": expect.distance(world.sum_x, start_x),
         "modules": n,
+        "goal": expect.goal,
+        "reached_at": reached_at,
         "illegal_count": illegal_count,
         "illegal_moves": illegal,
         "violations": counts,
@@ -384,5 +365,158 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
             }
             for v in first
         ],
+        "recomputed": recomputed,
         "metrics_mismatch": mismatch,
     }
+
+
+REQUIRED = (
+    "steps",
+    "reached",
+    "distance",
+    "actuations",
+    "sam",
+    "moves_granted",
+    "modules",
+    "goal",
+    "violations",
+)
+"""Figures every end record must state (and the replay recomputes)."""
+
+
+def _recomputed(
+    header: dict[str, Any],
+    scenario: dict[str, Any],
+    expect: Any,
+    t: int,
+    progress: int,
+    reached_at: int | None,
+    actuations: int,
+    by_kind: dict[str, int],
+    sampled: dict[str, int],
+) -> dict[str, Any]:
+    """The end metrics that the trace alone determines, as the simulator defines them."""
+    n = expect.n
+    run = scenario.get("run") if isinstance(scenario.get("run"), dict) else {}
+    figures: dict[str, Any] = {
+        "seed": header["seed"],
+        "modules": n,
+        "goal": expect.goal,
+        "steps": t,
+        "distance": progress / n,
+        "reached": reached_at is not None,
+        "steps_per_unit": t / expect.goal,
+        "sam": actuations / (t * n) if t and n else 0.0,
+        "actuations": actuations,
+        "moves_granted": sum(by_kind.values()),
+        "moves_by_kind": dict(sorted(by_kind.items())),
+        "violations": sum(sampled.values()),
+        "violations_by_kind": {k: v for k, v in sampled.items() if v},
+        "monitor_every": expect.monitor_every,
+    }
+    if isinstance(run.get("model"), str):
+        figures["model"] = run["model"]
+    return figures
+
+
+def _same(recorded: Any, value: Any) -> bool:
+    if isinstance(value, bool) or value is None:
+        return recorded is value
+    if isinstance(value, float):
+        ok = isinstance(recorded, int | float) and not isinstance(recorded, bool)
+        return ok and abs(recorded - value) <= 1e-9 * max(1.0, abs(value))
+    if isinstance(value, int):
+        return _is_int(recorded) and recorded == value
+    if isinstance(value, dict):
+        return (
+            isinstance(recorded, dict)
+            and {k: v for k, v in recorded.items() if v != 0} == value
+            and all(_is_int(v) for v in recorded.values())
+        )
+    return recorded == value
+
+
+def _mismatches(
+    metrics: dict[str, Any], recomputed: dict[str, Any], scenario: dict[str, Any], n: int
+) -> list[dict[str, Any]]:
+    out = []
+    for key in REQUIRED:
+        if key not in metrics:
+            out.append(
+                {
+                    "metric": key,
+                    "recorded": None,
+                    "replayed": recomputed.get(key),
+                    "why": "the end record does not state it",
+                }
+            )
+    for key, value in recomputed.items():
+        if key not in metrics or key == "moves_granted":
+            continue
+        if not _same(metrics[key], value):
+            out.append({"metric": key, "recorded": metrics[key], "replayed": value})
+    if "moves_granted" in metrics:
+        granted, applied = metrics["moves_granted"], recomputed["moves_granted"]
+        aborted = metrics.get("moves_aborted", 0)
+        faults = scenario.get("faults") if isinstance(scenario.get("faults"), dict) else {}
+        slow = faults.get("move_delay_max", 1) != 1
+        run = scenario.get("run") if isinstance(scenario.get("run"), dict) else {}
+        timed = run.get("model") in ("asynchronous", "wallclock")
+        # A granted move is applied, aborted, or (slow moves, timed models) still under
+        # way at the end: at most one per module.
+        in_flight_max = n if slow or timed else 0
+        ok = (
+            _is_int(granted)
+            and _is_int(aborted)
+            and applied + aborted <= granted <= applied + aborted + in_flight_max
+        )
+        if not ok:
+            out.append(
+                {
+                    "metric": "moves_granted",
+                    "recorded": granted,
+                    "replayed": applied,
+                    "why": f"moves applied + aborted ({aborted}) + at most "
+                    f"{in_flight_max} under way",
+                }
+            )
+    return out
+
+
+def _ending_mismatches(
+    metrics: dict[str, Any],
+    scenario: dict[str, Any],
+    complete: bool,
+    reached_at: int | None,
+    t: int,
+    last_moved: int,
+) -> list[dict[str, Any]]:
+    """How the run ended must be one of the ways a run ends: the goal, ``max_steps``,
+    or the watchdog's deadlock (``watchdog`` steps without a move); or stopped early."""
+    if not complete or reached_at is not None:
+        return []
+    run = scenario.get("run") if isinstance(scenario.get("run"), dict) else {}
+    deadlock = metrics.get("deadlock")
+    watchdog, max_steps = run.get("watchdog"), run.get("max_steps")
+    if deadlock is True:
+        if _is_int(watchdog) and t - last_moved < watchdog:
+            return [
+                {
+                    "metric": "deadlock",
+                    "recorded": True,
+                    "replayed": False,
+                    "why": f"the last move was at step {last_moved}, less than "
+                    f"{watchdog} steps before the end at {t}",
+                }
+            ]
+        return []
+    if _is_int(max_steps) and t != max_steps:
+        return [
+            {
+                "metric": "steps",
+                "recorded": t,
+                "replayed": max_steps,
+                "why": "a run that neither reached its goal nor deadlocked ends at max_steps",
+            }
+        ]
+    return []

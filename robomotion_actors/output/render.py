@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .trace import FORMAT, MOVE_KINDS, VERSION, TraceError, numbered_records
+from .trace import TraceError, numbered_records
 
 Cell = tuple[int, int, int]
 
@@ -87,7 +87,7 @@ class Replay:
     def goal(self) -> int | None:
         """The goal distance, from the header's scenario (if it says)."""
         goal = self._scenario("run").get("goal")
-        return goal if _is_int(goal) else None
+        return goal if isinstance(goal, int) and not isinstance(goal, bool) else None
 
     def _scenario(self, table: str) -> dict[str, Any]:
         """A table of the header's scenario; empty if the header has none."""
@@ -139,65 +139,37 @@ class Replay:
 
 
 def load_replay(path: str | os.PathLike[str]) -> Replay:
-    """Read a trace for rendering; ``TraceError`` (with the line) if it is not a trace."""
-    name = os.fspath(path)
+    """Read a trace (either form) for rendering, through the one trace reader;
+    ``TraceError`` (with the line) if it is not a trace or contradicts itself."""
     records = numbered_records(path)
-    number, header = next(records, (0, None))
-    if header is None:
-        raise TraceError(f"{name}: empty file, not a trace")
-    if header["type"] != "header" or header.get("format") != FORMAT:
-        raise TraceError(f"{name}:{number}: the first record must be a {FORMAT} header")
-    if header.get("version") != VERSION:
-        version = header.get("version")
-        raise TraceError(f"{name}:{number}: trace version {version!r}, not {VERSION}")
-    number, init = next(records, (number, None))
-    if init is None:
-        raise TraceError(f"{name}: the trace ends after its header (no init record)")
-    if init["type"] != "init":
-        raise TraceError(f"{name}:{number}: the second record must be the init record")
-    cells, roles, role_names = _read_init(init, f"{name}:{number}")
+    _, header = next(records)  # the reader guarantees a header, then an init
+    _, init = next(records)
+    cells, roles, role_names = _read_init(init)
     where = {c: i for i, c in enumerate(cells)}
     pos = list(cells)
     current = list(roles)
     events: list[Event] = []
-    last_t = 0
-    end: int | None = None
-    for number, record in records:
-        at = f"{name}:{number}"
+    end = 0
+    for at, record in records:
         kind = record["type"]
-        if end is not None:
-            raise TraceError(f"{at}: a {kind!r} record after the end record")
-        if kind not in ("step", "roles", "end"):
-            continue  # SPEC 8: more records may be added
-        t = record.get("t")
-        if not _is_int(t) or t < 0:
-            raise TraceError(f"{at}: a {kind} record needs a step number t >= 0")
-        # a step's roles record follows its step record; nothing else shares a step
-        if t < last_t or (kind == "step" and t == last_t and events):
-            raise TraceError(f"{at}: a {kind} record for step {t} after step {last_t}")
-        last_t = t
         if kind == "end":
-            end = t
+            end = record["t"]
             continue
+        t = record["t"]
         if not events or events[-1].t != t:
             events.append(Event(t))
         if kind == "step":
             _replay_moves(record, pos, where, events[-1], at)
         else:
-            _replay_roles(record, current, role_names, events[-1], at)
-    if end is None and events:
-        end = events[-1].t
-    return Replay(cells, roles, role_names, events, end or 0, header)
+            _replay_roles(record, current, role_names, events[-1])
+    return Replay(cells, roles, role_names, events, end, header)
 
 
 def _replay_moves(
     record: dict[str, Any], pos: list[Cell], where: dict[Cell, int], event: Event, at: str
 ) -> None:
     """Apply a step record's moves to ``pos`` and ``where``; note them in ``event``."""
-    moves = record.get("moves")
-    if not isinstance(moves, list):
-        raise TraceError(f"{at}: a step record needs a list of moves")
-    for move in moves:
+    for move in record["moves"]:
         shifts = _displacements(move, pos, at)
         for mid, _ in shifts:
             del where[pos[mid]]
@@ -211,21 +183,10 @@ def _replay_moves(
 
 
 def _replay_roles(
-    record: dict[str, Any], current: list[int], names: list[str], event: Event, at: str
+    record: dict[str, Any], current: list[int], names: list[str], event: Event
 ) -> None:
     """Apply a roles record to ``current``; note each change, with the old role, in ``event``."""
-    changes = record.get("changes")
-    if not isinstance(changes, list):
-        raise TraceError(f"{at}: a roles record needs a list of changes")
-    for change in changes:
-        if (
-            not isinstance(change, list)
-            or len(change) != 2
-            or not _is_id(change[0], len(current))
-            or not isinstance(change[1], str)
-        ):
-            raise TraceError(f"{at}: a role change must be [id, role], got {change!r}")
-        mid, role = change
+    for mid, role in record["changes"]:
         if role not in names:
             names.append(role)
         new = names.index(role)
@@ -233,41 +194,21 @@ def _replay_roles(
         current[mid] = new
 
 
-def _read_init(record: dict[str, Any], at: str) -> tuple[list[Cell], list[int], list[str]]:
-    modules = record.get("modules")
-    if not isinstance(modules, list) or not modules:
-        raise TraceError(f"{at}: init needs a non-empty list of modules")
-    cells: list[Cell | None] = [None] * len(modules)
-    roles = [0] * len(modules)
+def _read_init(record: dict[str, Any]) -> tuple[list[Cell], list[int], list[str]]:
+    modules = sorted(record["modules"])
     names = list(ROLE_COLOURS)  # Robomotion's roles first, in a fixed order
-    seen: set[Cell] = set()
-    for entry in modules:
-        ok = isinstance(entry, list) and len(entry) == 5 and isinstance(entry[4], str)
-        if not ok or not all(_is_int(v) for v in entry[:4]):
-            raise TraceError(f"{at}: init module {entry!r} is not [id, x, y, z, role]")
-        mid, x, y, z, role = entry
-        if not 0 <= mid < len(modules) or cells[mid] is not None:
-            raise TraceError(f"{at}: module ids must be 0..{len(modules) - 1}, each once")
-        if (x, y, z) in seen:
-            raise TraceError(f"{at}: two modules start in {[x, y, z]}")
-        seen.add((x, y, z))
-        cells[mid] = (x, y, z)
-        if role not in names:
-            names.append(role)
-        roles[mid] = names.index(role)
-    return cells, roles, names  # type: ignore[return-value]
+    for m in modules:
+        if m[4] not in names:
+            names.append(m[4])
+    cells = [(m[1], m[2], m[3]) for m in modules]
+    return cells, [names.index(m[4]) for m in modules], names
 
 
-def _displacements(move: Any, pos: list[Cell], at: str) -> list[tuple[int, Cell]]:
+def _displacements(move: list[Any], pos: list[Cell], at: str) -> list[tuple[int, Cell]]:
     """The displacements of one recorded move: the mover's and, for a push or pull,
     its partner's by the same vector; ``TraceError`` if the trace contradicts itself."""
-    if not isinstance(move, list) or len(move) < 4 or move[3] not in MOVE_KINDS:
-        raise TraceError(f"{at}: a move must be [id, [x,y,z], [x,y,z], kind(, partner)]")
     mid, src, dst, kind = move[:4]
-    n = len(pos)
-    if not _is_id(mid, n):
-        raise TraceError(f"{at}: {mid!r} is not a module id")
-    src, dst = _cell(src, at), _cell(dst, at)
+    src, dst = (src[0], src[1], src[2]), (dst[0], dst[1], dst[2])
     if pos[mid] != src:
         raise TraceError(f"{at}: module {mid} is at {list(pos[mid])}, not at {list(src)}")
     d = (dst[0] - src[0], dst[1] - src[1], dst[2] - src[2])
@@ -276,8 +217,6 @@ def _displacements(move: Any, pos: list[Cell], at: str) -> list[tuple[int, Cell]
         raise TraceError(f"{at}: a {kind} of module {mid} by {list(d)} is not one move")
     if kind not in ("push", "pull"):
         return [(mid, d)]
-    if len(move) != 5 or not _is_id(move[4], n):
-        raise TraceError(f"{at}: a {kind} needs the partner's module id as a fifth field")
     partner = move[4]
     expected = dst if kind == "push" else (src[0] - d[0], src[1] - d[1], src[2] - d[2])
     if pos[partner] != expected:
@@ -286,20 +225,6 @@ def _displacements(move: Any, pos: list[Cell], at: str) -> list[tuple[int, Cell]
             f"not at {list(expected)}"
         )
     return [(partner, d), (mid, d)] if kind == "push" else [(mid, d), (partner, d)]
-
-
-def _cell(v: Any, at: str) -> Cell:
-    if not isinstance(v, list) or len(v) != 3 or not all(_is_int(c) for c in v):
-        raise TraceError(f"{at}: {v!r} is not a cell [x, y, z]")
-    return (v[0], v[1], v[2])
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_id(v: Any, n: int) -> bool:
-    return _is_int(v) and 0 <= v < n
 
 
 # -- the picture ------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ The run ends at the first step ``T`` at which the distance travelled (the mean
 
 from __future__ import annotations
 
+import dataclasses
 import resource
 import time
 from collections.abc import Callable
@@ -73,7 +74,20 @@ class Simulation:
         self.monitor_every = monitor_every
         self.watchdog = watchdog
         self.trace_path = trace_path
-        self.scenario = scenario or {}
+        # The header must say what the run is measured against (``verify`` trusts
+        # nothing else): without a scenario, record this simulation's own settings.
+        self.scenario = scenario or {
+            "convex_transitions": convex_transitions,
+            "run": {
+                "model": model,
+                "seed": seed,
+                "max_steps": max_steps,
+                "goal": goal,
+                "monitor_every": monitor_every,
+                "watchdog": watchdog,
+            },
+            "faults": dataclasses.asdict(self.faults),
+        }
         self.progress = progress
         self.world = World(layout.cells)
         self.runtime = MODELS[model](
