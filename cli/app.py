@@ -10,8 +10,16 @@ robomotion bench ...                  benchmarks (``cli/bench.py``, loaded on us
 from __future__ import annotations
 
 import importlib
+import sys
+from typing import Any
 
 import typer
+from typer.core import TyperGroup
+
+try:  # recent typer vendors click (no public alias of these); older releases use click
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError
+except ImportError:  # pragma: no cover - depends on the installed typer
+    from click.exceptions import ClickException, NoArgsIsHelpError  # type: ignore
 
 from . import render as render_cmd
 from . import run as run_cmd
@@ -19,7 +27,34 @@ from . import sweep as sweep_cmd
 from . import trace as trace_cmd
 from .common import fail
 
+
+class OneLineErrors(TyperGroup):
+    """The command line's own usage errors (``--size abc``, an unknown option or
+    command) as one line ``robomotion: ...`` on stderr with exit 2, like every
+    other bad input, instead of click's boxed usage text."""
+
+    def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        try:
+            result = super().main(*args, standalone_mode=False, **kwargs)
+        except NoArgsIsHelpError as e:  # a bare group: its help, as asked
+            e.show()
+            result = e.exit_code
+        except ClickException as e:
+            message = " ".join(e.format_message().split())
+            context = getattr(e, "ctx", None)
+            where = f" ({context.command_path})" if context is not None else ""
+            sys.stderr.write(f"robomotion: {message}{where}\n")
+            result = e.exit_code
+        except typer.Abort:  # Ctrl-C or end of input at a prompt
+            sys.stderr.write("robomotion: interrupted\n")
+            result = 130
+        if not standalone_mode:
+            return result
+        sys.exit(result if isinstance(result, int) else 0)
+
+
 app = typer.Typer(
+    cls=OneLineErrors,
     name="robomotion",
     help="Simulator of the Robomotion locomotion algorithm for lattice modular robots.",
     no_args_is_help=True,

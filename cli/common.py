@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 from typing import Any, NoReturn
 
 import typer
 from rich.console import Console
 
-from robomotion_actors.output.files import atomic_path
+from robomotion_actors.output.files import atomic_path, file_kind
 
 USAGE = 2  # bad input: a missing or invalid file, a bad option value
 FAILED = 1  # the command ran and its answer is "no" (goal missed, illegal trace)
@@ -35,16 +36,55 @@ def check_trace_file(path: Path) -> None:
         fail(f"{path}: cannot read the trace file (permission denied)")
 
 
-def output_path(path: str, what: str) -> Path:
-    """A path a result may be written to; its directory is created if missing."""
+STDOUT = "-"
+"""The output path that means standard output, written straight through."""
+
+
+def output_path(path: str, what: str, *, stdout: bool = False) -> Path:
+    """A path a result may be written to, checked before any work is done: a new or
+    regular file (a symbolic link is followed) in a directory that exists or can be
+    created and that can be written; ``-`` (standard output) only where ``stdout``.
+    Anything else (a device such as /dev/null or /dev/full, a directory, a pipe)
+    fails with exit 2: results are renamed into place, which would replace it."""
+    if path == STDOUT:
+        if not stdout:
+            fail(f"{what} -: cannot be written to standard output; give a file path")
+        return Path(STDOUT)
     p = Path(path)
-    if p.is_dir():
-        fail(f"{what} {path}: is a directory")
+    real = Path(os.path.realpath(p))
     try:
-        p.parent.mkdir(parents=True, exist_ok=True)
+        mode = real.stat().st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as e:
+        fail(f"{what} {path}: {e.strerror or e}")
+    if mode is not None and file_kind(mode) != "a regular file":
+        hint = " (or - for standard output)" if stdout else ""
+        fail(f"{what} {path}: is {file_kind(mode)}, not a regular file; give a file path{hint}")
+    try:
+        real.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         fail(f"{what} {path}: cannot create its directory: {e.strerror or e}")
-    return p
+    try:  # the same kind of file the result will be renamed from, beside it
+        fd, probe = tempfile.mkstemp(dir=real.parent, prefix=f".{real.name}.", suffix=".probe")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as e:
+        fail(f"{what} {path}: cannot write in {real.parent}: {e.strerror or e}")
+    return real if p.is_symlink() else p
+
+
+def distinct_paths(paths: dict[str, Path | None]) -> None:
+    """Fail (exit 2) if two of the named paths are one file (standard output included)."""
+    seen: dict[str, str] = {}
+    for what, path in paths.items():
+        if path is None:
+            continue
+        key = STDOUT if os.fspath(path) == STDOUT else os.path.realpath(path)
+        if key in seen:
+            where = "standard output" if key == STDOUT else os.fspath(path)
+            fail(f"the {seen[key]} and the {what} are one path: {where}")
+        seen[key] = what
 
 
 def write_json_atomically(path: Path, obj: Any) -> None:

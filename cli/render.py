@@ -13,11 +13,13 @@ from robomotion_actors.output.files import atomic_path
 from robomotion_actors.output.render import AZIM, ELEV, load_replay, render_html, render_png
 from robomotion_actors.output.trace import TraceError
 
-from .common import check_trace_file, fail, out, output_path
+from .common import check_trace_file, distinct_paths, fail, out, output_path
 
 
 def render(
-    path: Annotated[Path, typer.Argument(help="A trace (JSON Lines) written by robomotion run.")],
+    path: Annotated[
+        Path, typer.Argument(help="A trace (JSON Lines or binary) written by robomotion run.")
+    ],
     step: Annotated[
         int | None, typer.Option(help="Draw the configuration at the end of this step.")
     ] = None,
@@ -53,7 +55,8 @@ def render(
         fail(f"--step: the trace ends at step {replay.last}, got {step}")
     if png is None:
         suffix = ".png" if step is None else f"-step{step}.png"
-        png = path.with_name(path.name.removesuffix(".jsonl").removesuffix(".json") + suffix)
+        stem = path.name.removesuffix(".jsonl").removesuffix(".json").removesuffix(".rmt")
+        png = path.with_name(stem + suffix)
     if not -90 <= elev <= 90:
         fail(f"--elev: must be between -90 and 90 degrees, got {elev}")
     targets = [
@@ -69,6 +72,9 @@ def render(
                 partial(render_html, replay, step=step, azim=azim, elev=elev),
             )
         )
+    distinct_paths(
+        {"trace": path, "picture": targets[0][0], "page": targets[-1][0] if page else None}
+    )
     for target, draw in targets:
         try:
             with atomic_path(target) as tmp:

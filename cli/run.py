@@ -9,12 +9,23 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
 
-from .common import FAILED, err, fail, one_line_json, out, output_path, write_json_atomically
+from .common import (
+    FAILED,
+    STDOUT,
+    distinct_paths,
+    err,
+    fail,
+    one_line_json,
+    out,
+    output_path,
+    write_json_atomically,
+)
 
 LISTED = 10  # violations listed in the summary
 
@@ -40,7 +51,11 @@ def run(
         float | None, typer.Option(help="Module-to-module message drop probability.")
     ] = None,
     trace: Annotated[
-        Path | None, typer.Option(help="Write the trace (JSON Lines) here (output.trace).")
+        Path | None,
+        typer.Option(
+            help="Write the trace here (output.trace): JSON Lines; binary if it ends in .rmt;"
+            " - for standard output."
+        ),
     ] = None,
     json_out: Annotated[
         bool, typer.Option("--json", help="Print the metrics as one JSON object, nothing else.")
@@ -70,8 +85,25 @@ def run(
     except ScenarioError as e:
         fail(_with_options(str(e)))
 
-    trace_path = output_path(s.output.trace, "trace") if s.output.trace else None
-    json_path = output_path(s.output.json_path, "metrics file") if s.output.json_path else None
+    # Every output checked before the run: a regular file or a new one, writable, no
+    # two on one path, never the scenario itself; "-" is standard output.
+    trace_path = output_path(s.output.trace, "trace", stdout=True) if s.output.trace else None
+    json_path = (
+        output_path(s.output.json_path, "metrics file", stdout=True) if s.output.json_path else None
+    )
+    if json_path is not None and json_path == Path(STDOUT):
+        json_out, json_path = True, None  # the metrics printed, as with --json
+    printed = Path(STDOUT) if json_out else None
+    distinct_paths(
+        {
+            "scenario file": scenario,
+            "trace": trace_path,
+            "metrics file": json_path,
+            "printed metrics": printed,
+        }
+    )
+    # With the trace on standard output, the summary goes to standard error.
+    console = err if trace_path == Path(STDOUT) else out
     show_progress = not json_out and err.is_terminal
     try:
         if show_progress:
@@ -86,11 +118,14 @@ def run(
 
     result = _result(s, outcome)
     if json_path is not None:
-        write_json_atomically(json_path, result)
+        try:
+            write_json_atomically(json_path, result)
+        except OSError as e:
+            fail(f"metrics file {json_path}: cannot write: {e.strerror or e}")
     if json_out:
         typer.echo(one_line_json(result))
     else:
-        _summary(s, outcome, result, trace_path, json_path)
+        _summary(s, outcome, result, trace_path, json_path, console)
     if not _succeeded(result):
         raise typer.Exit(FAILED)
 
@@ -169,6 +204,7 @@ def _summary(
     m: dict[str, Any],
     trace_path: Path | None,
     json_path: Path | None,
+    console: Console = out,
 ) -> None:
     ok = _succeeded(m)
     table = Table(
@@ -223,11 +259,11 @@ def _summary(
         rows.append(("metrics file", str(json_path)))
     for name, value in rows:
         table.add_row(name, value)
-    out.print(table)
+    console.print(table)
     if outcome.violations:
-        out.print(_violations_table(outcome.violations))
+        console.print(_violations_table(outcome.violations))
     if outcome.deadlock:
-        out.print(_stuck_table(outcome.deadlock))
+        console.print(_stuck_table(outcome.deadlock))
 
 
 def _deadlock_text(deadlock: dict[str, Any] | None) -> str:

@@ -11,7 +11,7 @@ import typer
 from robomotion_actors.checks.replay import verify_trace
 from robomotion_actors.output.trace import BINARY_SUFFIX, TraceError, convert_trace
 
-from .common import FAILED, check_trace_file, fail, one_line_json, out, output_path
+from .common import FAILED, check_trace_file, distinct_paths, fail, one_line_json, out, output_path
 
 app = typer.Typer(help="Commands on trace files.", no_args_is_help=True)
 
@@ -57,8 +57,7 @@ def convert(
     """
     check_trace_file(path)
     target = output_path(os.fspath(dest), "converted trace")
-    if target.exists() and target.resolve() == path.resolve():
-        fail(f"converted trace {dest}: is the input trace itself")
+    distinct_paths({"input trace": path, "converted trace": target})
     try:
         records = convert_trace(path, target)
     except TraceError as e:

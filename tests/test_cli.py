@@ -163,9 +163,9 @@ def test_run_exits_1_when_the_goal_is_not_reached() -> None:
 
 
 def test_a_deadlock_is_reported_with_the_stuck_lgroups(tmp_path: Path) -> None:
-    """With every message lost nothing moves; the watchdog reports the stuck L-groups."""
+    """With (almost) every message lost nothing moves; the watchdog reports the stuck L-groups."""
     path = scenario_file(
-        tmp_path, "[world]\nsize = 4\n[run]\nwatchdog = 10\n[faults]\ndrop = 1.0\n"
+        tmp_path, "[world]\nsize = 4\n[run]\nwatchdog = 10\n[faults]\ndrop = 0.999\n"
     )
     result = invoke("run", path)
     assert result.exit_code == 1

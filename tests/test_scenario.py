@@ -134,7 +134,7 @@ def test_an_unknown_model_is_rejected_with_the_choices() -> None:
         ({"faults": {"move_delay_max": 0}}, "faults.move_delay_max: must be an integer >= 1"),
         ({"runtime": {"latency": [0.5, 0.1]}}, "runtime.latency: must be [low, high] with 0"),
         ({"runtime": {"period_jitter": 1.0}}, "runtime.period_jitter: must be at least 0 and"),
-        ({"runtime": {"seconds_per_step": 0.0}}, "runtime.seconds_per_step: must be greater"),
+        ({"runtime": {"seconds_per_step": 0.0}}, "runtime.seconds_per_step: must be a number of"),
     ],
 )
 def test_out_of_range_numbers_are_rejected_naming_the_key(

@@ -39,12 +39,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import stat
 import sys
 from collections.abc import Iterator, Mapping, Sequence
 from types import TracebackType
 from typing import IO, Any
 
+from .files import refuse_special_file
 from .trace_binary import MAGIC, BinaryDecoder, BinaryEncoder, BinaryTraceError
 
 FORMAT = "robomotion-trace"
@@ -68,31 +68,6 @@ class TraceError(Exception):
 def is_binary_path(path: str | os.PathLike[str]) -> bool:
     """Whether a trace written to ``path`` takes the compact binary form."""
     return os.fspath(path).endswith(BINARY_SUFFIX)
-
-
-def refuse_special_file(path: str | os.PathLike[str]) -> None:
-    """Raise ``OSError`` if ``path`` exists and is not a regular file (a device, a
-    directory, a pipe): a result renamed into place would replace it."""
-    try:
-        mode = os.stat(path).st_mode
-    except FileNotFoundError:
-        return
-    except OSError:
-        return  # unreadable metadata: opening the file will say why
-    if not stat.S_ISREG(mode):
-        raise OSError(0, f"is {_file_kind(mode)}, not a regular file", os.fspath(path))
-
-
-def _file_kind(mode: int) -> str:
-    if stat.S_ISDIR(mode):
-        return "a directory"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device"
-    if stat.S_ISFIFO(mode):
-        return "a named pipe"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    return "not a regular file"
 
 
 class TraceWriter:

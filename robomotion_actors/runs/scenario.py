@@ -28,10 +28,16 @@
 Every table forbids unknown keys. ``load_scenario`` turns every problem (a
 missing file, bad TOML, a bad key or value) into a ``ScenarioError`` whose
 message names the key, such as ``faults.drop: must be between 0 and 1, got 1.5``.
+
+Every value is bounded: numbers meant to be finite refuse NaN and infinities; a
+robot whose estimated memory (``estimated_bytes``) exceeds this machine's is
+refused up front with the estimate; and a scenario that can never progress (every
+message lost, every turn skipped, every turn paused) is refused rather than run.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from collections.abc import Callable, Mapping
@@ -98,8 +104,8 @@ def _even_at_least(lo: int) -> Callable[[int], int]:
 
 
 def _positive(v: float) -> float:
-    if not v > 0:
-        raise ValueError(f"must be greater than 0, got {v}")
+    if not 0 < v <= MAX_SECONDS_PER_STEP:
+        raise ValueError(f"must be a number of seconds in (0, {MAX_SECONDS_PER_STEP}], got {v}")
     return v
 
 
@@ -113,16 +119,86 @@ def _latency(v: list[float]) -> list[float]:
     if len(v) != 2:
         raise ValueError(f"must be [low, high], two numbers of steps, got {v}")
     lo, hi = v
-    if not 0.0 <= lo <= hi:
-        raise ValueError(f"must be [low, high] with 0 <= low <= high, got {v}")
+    if not all(math.isfinite(x) for x in v):
+        raise ValueError(f"must be two finite numbers of steps, got {v}")
+    if not 0.0 <= lo <= hi <= MAX_LATENCY:
+        raise ValueError(f"must be [low, high] with 0 <= low <= high <= {MAX_LATENCY}, got {v}")
     return v
 
+
+def _at_most(hi: int) -> Callable[[int], int]:
+    def check(v: int) -> int:
+        if v > hi:
+            raise ValueError(f"must be at most {hi:,}, got {v:,}")
+        return v
+
+    return check
+
+
+def _text(limit: int) -> Callable[[str], str]:
+    def check(v: str) -> str:
+        if len(v) > limit:
+            raise ValueError(f"must be at most {limit} characters, got {len(v)}")
+        return v
+
+    return check
+
+
+def _path(v: str) -> str:
+    if not v:
+        raise ValueError("must be a path, got an empty string")
+    if "\0" in v:
+        raise ValueError("must be a path, got a string with a NUL character")
+    if len(v) > MAX_PATH:
+        raise ValueError(f"must be a path of at most {MAX_PATH} characters, got {len(v)}")
+    return v
+
+
+MAX_SIDE = 1 << 16
+"""The longest side of a world: far inside the lattice's packed coordinates (2^19)."""
+MAX_STEPS = 10**9
+MAX_DELAY = 10**6  # steps of any fault delay or pause
+MAX_LATENCY = 1e6  # steps
+MAX_SECONDS_PER_STEP = 3600.0
+MAX_SEED = 2**63 - 1
+MAX_PATH = 4096
+BYTES_PER_MODULE = 2_100
+"""Peak memory of a run per module (measured: 169 MB at 40^3, 1.04 GB at 80^3)."""
+BASE_BYTES = 60 * 2**20
+"""Peak memory of a run with no module: the interpreter and the libraries."""
 
 Probability = Annotated[StrictFloat, AfterValidator(_probability)]
 Count = Annotated[StrictInt, AfterValidator(_at_least(0))]
 Positive = Annotated[StrictInt, AfterValidator(_at_least(1))]
+Steps = Annotated[StrictInt, AfterValidator(_at_least(0)), AfterValidator(_at_most(MAX_STEPS))]
+Delay = Annotated[StrictInt, AfterValidator(_at_least(0)), AfterValidator(_at_most(MAX_DELAY))]
 Side = Annotated[StrictInt, AfterValidator(_even_at_least(4))]
 Width = Annotated[StrictInt, AfterValidator(_even_at_least(2))]
+Name = Annotated[StrictStr, AfterValidator(_text(200))]
+Description = Annotated[StrictStr, AfterValidator(_text(10_000))]
+OutputPath = Annotated[StrictStr, AfterValidator(_path)]
+
+
+def estimated_bytes(modules: int) -> int:
+    """The peak memory a run of ``modules`` modules is expected to take."""
+    return BASE_BYTES + BYTES_PER_MODULE * modules
+
+
+def machine_bytes() -> int:
+    """The memory this process may use: the machine's, or its control group's limit."""
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    try:
+        with open("/sys/fs/cgroup/memory.max") as f:
+            limit = f.read().strip()
+        if limit.isdigit():
+            total = min(total, int(limit))
+    except OSError:
+        pass
+    return total
+
+
+def _bytes(v: float) -> str:
+    return f"{v / 2**30:,.1f} GiB" if v < 2**70 else f"{v:.2e} bytes"
 
 
 class _Table(BaseModel):
@@ -157,7 +233,7 @@ class WorldConfig(_Table):
         checks = (_even_at_least(4), _even_at_least(2), _even_at_least(2))
         for name, check, side in zip(("length", "width", "height"), checks, v, strict=True):
             try:
-                check(side)
+                _at_most(MAX_SIDE)(check(side))
             except ValueError as e:
                 raise ValueError(f"the box {name} {e}") from None
         return v
@@ -171,7 +247,24 @@ class WorldConfig(_Table):
                 raise ValueError('"size" is for shape = "cube"; a box takes "sides = [a, b, c]"')
             if self.sides is None:
                 raise ValueError('shape = "box" needs "sides = [length, width, height]"')
+        n, need, have = self.modules, estimated_bytes(self.modules), machine_bytes()
+        if need > have:
+            raise ValueError(
+                f"{self.describe()} is {n:,} modules: a run needs about {_bytes(need)} "
+                f"of memory ({BYTES_PER_MODULE:,} bytes a module), more than the "
+                f"{_bytes(have)} of this machine"
+            )
+        if self.shape == "cube" and self.size > MAX_SIDE:  # type: ignore[operator]
+            raise ValueError(f"size must be at most {MAX_SIDE:,}, got {self.size:,}")
         return self
+
+    @property
+    def modules(self) -> int:
+        """How many modules the world holds."""
+        if self.shape == "cube":
+            return self.size**3  # type: ignore[operator]
+        a, b, c = self.sides  # type: ignore[misc]
+        return a * b * c
 
     @property
     def length(self) -> int:
@@ -194,11 +287,12 @@ class RunConfig(_Table):
     """How the run goes: execution model, seed, limits, monitors."""
 
     model: Literal["serial", "synchronous", "asynchronous", "wallclock"] = "serial"
-    seed: Count = 1
-    max_steps: Positive = 100_000
-    goal: Positive | None = None  # units of distance along +x; default: length - 1
-    monitor_every: Count = 1  # 0: monitors off; k: check every k steps
-    watchdog: Count = 200  # steps without a move before a deadlock; 0: off
+    seed: Annotated[Count, AfterValidator(_at_most(MAX_SEED))] = 1
+    max_steps: Annotated[Positive, AfterValidator(_at_most(MAX_STEPS))] = 100_000
+    # units of distance along +x; default: length - 1
+    goal: Annotated[Positive, AfterValidator(_at_most(MAX_STEPS))] | None = None
+    monitor_every: Steps = 1  # 0: monitors off; k: check every k steps
+    watchdog: Steps = 200  # steps without a move before a deadlock; 0: off
 
 
 class FaultsConfig(_Table):
@@ -207,12 +301,22 @@ class FaultsConfig(_Table):
     drop: Probability = 0.0
     controller_drop: Probability = 0.0
     duplicate: Probability = 0.0
-    delay_max: Count = 0
-    mailbox_capacity: Count = 0
+    delay_max: Delay = 0
+    mailbox_capacity: Annotated[Count, AfterValidator(_at_most(MAX_STEPS))] = 0
     skip_turn: Probability = 0.0
     pause: Probability = 0.0
-    pause_max: Count = 0
-    move_delay_max: Positive = 1
+    pause_max: Delay = 0
+    move_delay_max: Annotated[Positive, AfterValidator(_at_most(MAX_DELAY))] = 1
+
+    @model_validator(mode="after")
+    def _can_progress(self) -> FaultsConfig:
+        if self.drop == 1.0:
+            raise ValueError("drop = 1 loses every message: the robot can never move")
+        if self.skip_turn == 1.0:
+            raise ValueError("skip_turn = 1 skips every turn: the robot can never move")
+        if self.pause == 1.0 and self.pause_max > 0:
+            raise ValueError("pause = 1 pauses every turn: the robot can never move")
+        return self
 
     def to_faults(self) -> Faults:
         return Faults(**self.model_dump())
@@ -223,7 +327,7 @@ class RuntimeConfig(_Table):
 
     latency: Annotated[list[StrictFloat], AfterValidator(_latency)] | None = None
     period_jitter: Annotated[StrictFloat, AfterValidator(_jitter)] | None = None
-    seconds_per_step: Annotated[StrictFloat, AfterValidator(_positive)] | None = None
+    seconds_per_step: Annotated[StrictFloat, AfterValidator(_positive)] | None = None  # finite
 
     def options(self, model: str) -> dict[str, Any]:
         """The keyword arguments for the runtime of ``model`` (none for the stepped models)."""
@@ -242,17 +346,17 @@ class RuntimeConfig(_Table):
 class OutputConfig(_Table):
     """Where results go; relative paths are taken from the current directory."""
 
-    trace: StrictStr | None = None  # JSON Lines trace (SPEC 8)
+    trace: OutputPath | None = None  # the trace (SPEC 8): JSON Lines, or binary if *.rmt
     # the metrics as one JSON object (``json`` in the file; the attribute name
     # ``json`` is taken by pydantic's BaseModel)
-    json_path: StrictStr | None = Field(default=None, alias="json")
+    json_path: OutputPath | None = Field(default=None, alias="json")
 
 
 class Scenario(_Table):
     """One run, as a scenario file describes it."""
 
-    name: StrictStr = "default"
-    description: StrictStr = ""
+    name: Name = "default"
+    description: Description = ""
     convex_transitions: StrictBool = False  # baselines only (SPEC 2); Robomotion never
     world: WorldConfig = Field(default_factory=WorldConfig)
     run: RunConfig = Field(default_factory=RunConfig)
