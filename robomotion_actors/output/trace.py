@@ -220,6 +220,11 @@ def _raw_records(path: str | os.PathLike[str]) -> Iterator[tuple[str, dict[str, 
             start = f.read(len(MAGIC))
             if start == MAGIC:
                 yield from _binary_records(name, f)
+            elif start[:8] == MAGIC[:8] or (start and MAGIC.startswith(start)):
+                raise TraceError(
+                    f"{name}: not a valid binary trace: truncated, or a version this "
+                    f"reader does not know"
+                )
             else:
                 f.seek(0)
                 yield from _text_records(name, f)
