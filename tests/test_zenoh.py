@@ -421,3 +421,72 @@ def test_a_host_delivers_a_bucket_in_the_canonical_order_whatever_the_arrival_or
     t.release(6)
     assert got == [(0, 1), (1, 10), (2, 20), (2, 21), (3, 31), (3, 30)]
     assert t.in_flight == 0
+
+
+def test_ctrl_c_stops_the_launcher_and_every_process_it_started(tmp_path):
+    """SIGINT to robomotion run --transport zenoh mid-run: it exits 130 with one line,
+    writes no trace, and no process of the run is left."""
+    run_id = new_run_id()
+    port = free_port()
+    (tmp_path / "key").write_text(secrets.token_hex(32))
+    s = scenario_file(
+        tmp_path, run_id, size=12,
+        extra=f'listen = ["tcp/127.0.0.1:{port}"]\nkey_file = "{tmp_path / "key"}"',
+    )  # fmt: skip
+    trace = tmp_path / "t.jsonl"
+    p = subprocess.Popen(
+        [*CLI, "run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(trace)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        secret = hashlib.sha256((tmp_path / "key").read_bytes().strip()).digest()
+        wait_for_round(f"tcp/127.0.0.1:{port}", run_id, secret, 3)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=10)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+        assert_nothing_left(run_id)
+    assert p.returncode == 130
+    assert [x for x in err.splitlines() if x.strip()] == [
+        "robomotion: interrupted; no results written"
+    ]
+    assert not trace.exists()
+
+
+@pytest.mark.slow
+def test_a_wall_clock_run_over_zenoh_reaches_its_goal_legally(tmp_path):
+    """The asynchronous model in wall-clock time over 2 hosts: the cube of side 6
+    reaches its goal with no violation, and its trace passes robomotion trace verify
+    (not reproducible, by nature: only its legality is checked)."""
+    run_id = new_run_id()
+    s = tmp_path / "wall.toml"
+    s.write_text(
+        f"""
+[world]
+size = 6
+[run]
+model = "wallclock"
+seed = 2
+[runtime]
+seconds_per_step = 0.01
+[zenoh]
+run_id = "{run_id}"
+"""
+    )
+    trace = tmp_path / "w.jsonl"
+    r = run_cli(
+        ["run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(trace), "--json"],
+        run_id,
+    )
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["model"] == "wallclock"
+    assert result["reached"] and result["violations"] == 0 and not result["deadlock"]
+    v = subprocess.run(
+        [*CLI, "trace", "verify", str(trace)], capture_output=True, text=True,
+        timeout=RUN_TIMEOUT, cwd=ROOT,
+    )  # fmt: skip
+    assert v.returncode == 0, v.stdout + v.stderr
+    assert json.loads(v.stdout)["ok"] is True

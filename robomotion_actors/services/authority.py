@@ -34,6 +34,7 @@ from .fabric import Node
 from .shard import MESSAGE_COUNTERS, recording
 
 AUTHORITY = "authority"
+FABRIC_MODELS = ("synchronous", "wallclock")
 
 
 def host_name(i: int) -> str:
@@ -212,14 +213,22 @@ async def serve_authority(
 ) -> tuple[Outcome, dict[str, Any]]:
     """Run ``scenario`` (synchronous model) with ``n_hosts`` hosts; the outcome
     and the fabric's own figures (per-process memory, rejected frames, round times)."""
-    if scenario.run.model != "synchronous":
+    if scenario.run.model not in FABRIC_MODELS:
         raise FabricError(
-            f"run.model: the authority service runs the synchronous model, not "
-            f"{scenario.run.model!r}"
+            f"run.model: over zenoh, the model is synchronous (reproduced exactly) or "
+            f"wallclock, not {scenario.run.model}"
         )
     sim = scenario.to_simulation(trace_path=trace_path)
     setup = {"scenario": scenario.model_dump(mode="json", by_alias=True), "hosts": n_hosts}
-    rt = FabricRuntime(sim.runtime, node, n_hosts, setup, join_timeout)
+    if scenario.run.model == "wallclock":
+        from .wallclock import WallFabricRuntime
+
+        rt: FabricRuntime = WallFabricRuntime(
+            sim.runtime, node, n_hosts, setup, join_timeout,
+            seconds_per_step=sim.runtime.seconds_per_step,
+        )  # fmt: skip
+    else:
+        rt = FabricRuntime(sim.runtime, node, n_hosts, setup, join_timeout)
     sim.runtime = rt  # type: ignore[assignment]
     sim.stuck_report = _stuck_placeholder(sim)  # type: ignore[method-assign]
     outcome = await sim.run()

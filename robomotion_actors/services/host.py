@@ -9,6 +9,7 @@ other host's mail of that round, takes its modules' turns, and sends its mail
 
 from __future__ import annotations
 
+import asyncio
 import os
 import time
 from typing import Any
@@ -36,7 +37,7 @@ from ..transport.zenoh import (
 )
 from .authority import AUTHORITY, host_name
 from .fabric import Node
-from .shard import ShardRuntime
+from .shard import MESSAGE_COUNTERS, ShardRuntime
 
 
 class Host:
@@ -80,19 +81,26 @@ class Host:
                 f"host {self.shard + 1}/{self.n_hosts}: the authority runs {setup['hosts']} hosts"
             )
         s = Scenario.from_dict(setup["scenario"], "the authority's scenario")
-        layout = s.world.layout()
-        from ..physics.world import World
+        self.model = s.run.model
+        if s.run.model == "wallclock":
+            from .wallclock import WallHost
 
-        self.rt = ShardRuntime(
-            World(layout.cells),
-            layout.roles,
-            shard=self.shard,
-            n_hosts=self.n_hosts,
-            seed=s.run.seed,
-            faults=s.faults.to_faults(),
-            convex_transitions=s.convex_transitions,
-        )
-        self.rt.transport.post = self._post
+            self.wall = WallHost(self)
+            self.rt = self.wall.build(s)  # type: ignore[assignment]
+        else:
+            from ..physics.world import World
+
+            layout = s.world.layout()
+            self.rt = ShardRuntime(
+                World(layout.cells),
+                layout.roles,
+                shard=self.shard,
+                n_hosts=self.n_hosts,
+                seed=s.run.seed,
+                faults=s.faults.to_faults(),
+                convex_transitions=s.convex_transitions,
+            )
+            self.rt.transport.post = self._post
         # The other hosts may join late: the authority's join timeout bounds the
         # wait (it gives up, names the missing host and leaves, which stops us).
         while not node.reachable(self.peers):
@@ -165,8 +173,23 @@ class Host:
     def serve(self) -> None:
         """Join, then follow the authority until it says stop."""
         self.join()
+        if self.model == "wallclock":
+            self._first_go()
+            asyncio.run(self.wall.run())
+            self._final()
+            return
         while self._handle(*self._next()):
             pass
+
+    def _first_go(self) -> None:
+        """(Wall clock) the hosts start together, at the end of the authority's first step."""
+        while True:
+            sender, kind, payload = self._next()
+            if sender == AUTHORITY and kind == GO:
+                self.rt.replay(payload[1])  # type: ignore[union-attr]
+                return
+            if sender == AUTHORITY and kind == STOP:
+                return
 
     def _final(self) -> None:
         rt = self.rt
@@ -190,7 +213,7 @@ class Host:
             "peak_rss_bytes": peak_rss_bytes(),
             "rejected": dict(self.node.sealer.rejected),
             "lgroups": stuck,
-            "sent_remote": rt.transport.sent_remote,
+            "counters": {k: v for k, v in rt.counters().items() if k in MESSAGE_COUNTERS},
         }
         self.node.send(AUTHORITY, FINAL, (rt.t, report))
         # Stay until the authority has it (BYE), or has gone.

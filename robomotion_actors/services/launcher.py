@@ -201,10 +201,10 @@ def zenoh_outcome(scenario: Scenario, n_hosts: int, *, trace_path: str | None = 
     from ..checks.monitors import Violation
     from ..runs.sim import Outcome
 
-    if scenario.run.model != "synchronous":
+    if scenario.run.model not in ("synchronous", "wallclock"):
         raise FabricError(
-            f"run.model (--model): --transport zenoh runs the synchronous model, "
-            f"not {scenario.run.model}"
+            f"run.model (--model): --transport zenoh runs the synchronous model (the "
+            f"in-process trace exactly) or wallclock, not {scenario.run.model}"
         )
     doc = run_local(scenario, n_hosts, trace_path=trace_path)
     outcome = Outcome(
