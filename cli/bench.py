@@ -146,5 +146,34 @@ def cube(
     _emit(result, as_json, f"cube: side {size}, {model}")
 
 
+@app.command()
+def zenoh(
+    messages: int = typer.Option(
+        1_000_000, "--messages", min=1000, help="Messages per batch size."
+    ),
+    rounds: int = typer.Option(2000, "--rounds", min=10, help="Round trips for the latency."),
+    size: int = typer.Option(
+        20, "--size", min=0, help="Cube side, in-process vs 2 hosts (0: skip)."
+    ),
+    large: int = typer.Option(40, "--large", min=0, help="Larger cube over 2 hosts (0: skip)."),
+    monitor_every: int = typer.Option(1, "--monitor-every", min=0, help="Invariant checks."),
+    as_json: bool = JSON,
+) -> None:
+    """Eclipse Zenoh: messages per second between two processes, round latency, and
+    the synchronous cube over 2 host processes against in-process."""
+    from robomotion_actors.services import bench as zbench
+    from robomotion_actors.transport.zenoh import FabricError
+
+    try:
+        result: dict[str, Any] = zbench.fabric_bench(messages=messages, rounds=rounds)
+        if size:
+            result["cube"] = zbench.cube_over_hosts(size, 2, monitor_every)
+        if large:
+            result["large"] = zbench.large_over_hosts(large, 2, monitor_every)
+    except FabricError as e:
+        raise typer.BadParameter(str(e)) from None
+    _emit(result, as_json, "zenoh: two processes on loopback")
+
+
 if __name__ == "__main__":
     app()

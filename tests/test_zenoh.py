@@ -490,3 +490,16 @@ run_id = "{run_id}"
     )  # fmt: skip
     assert v.returncode == 0, v.stdout + v.stderr
     assert json.loads(v.stdout)["ok"] is True
+
+
+def test_the_zenoh_benchmark_reports_throughput_and_latency_and_stops_its_peer():
+    """bench zenoh at a tiny size: a rate per batch size, a median no above the p99,
+    and its peer process gone afterwards."""
+    from robomotion_actors.services.bench import fabric_bench
+
+    result = fabric_bench(batches=(1, 16), messages=4000, rounds=20)
+    assert set(result["messages_per_second"]) == {"1", "16"}
+    assert all(v > 0 for v in result["messages_per_second"].values())
+    lat = result["round_latency_ms"]
+    assert 0 < lat["median"] <= lat["p99"] and lat["rounds"] == 20
+    assert_nothing_left("robomotion_actors.services.bench", wait=5)

@@ -163,7 +163,7 @@ def pack_mail(letters: list[Letter]) -> tuple[bytes, bytes]:
     """The payload of a ``MAIL`` frame: one ``encode_batch`` frame of
     ``(dest, face, envelope)`` and, beside it, the ints ``(sent, src, stamp, due)``
     of each message."""
-    batch = codec.encode_batch((d, f, e) for _, _, _, d, f, e, _ in letters)
+    batch = codec.encode_batch([(d, f, e) for _, _, _, d, f, e, _ in letters])
     meta = msgpack.packb([x for s, src, st, _, _, _, due in letters for x in (s, src, st, due)])
     return batch, meta
 
@@ -182,17 +182,20 @@ def unpack_mail(payload: Any, n_modules: int) -> list[Letter]:
         raise FrameError("malformed", str(e)) from None
     except Exception as e:
         raise FrameError("malformed", f"mail meta: {type(e).__name__}") from None
-    if type(ints) is not tuple or len(ints) != 4 * len(items):
+    n = len(items)
+    if type(ints) is not tuple or len(ints) != 4 * n:
         raise FrameError("malformed", "mail meta must hold 4 ints a message")
-    letters = []
-    for i, (dest, face, env) in enumerate(items):
-        sent, src, stamp, due = ints[4 * i : 4 * i + 4]
-        if not all(type(x) is int and x >= 0 for x in (sent, src, stamp, due)):
-            raise FrameError("malformed", f"message {i}: bad meta")
-        if src >= n_modules or dest >= n_modules or due <= sent:
-            raise FrameError("malformed", f"message {i}: out of range")
-        letters.append((sent, src, stamp, dest, face, env, due))
-    return letters
+    if not n:
+        return []
+    if any(type(x) is not int for x in ints) or min(ints) < 0:
+        raise FrameError("malformed", "mail meta must be non-negative ints")
+    sent, src, stamp, due = ints[0::4], ints[1::4], ints[2::4], ints[3::4]
+    dests, faces, envs = zip(*items, strict=True)
+    if max(src) >= n_modules or max(dests) >= n_modules:
+        raise FrameError("malformed", "a module id is out of range")
+    if any(d <= s for s, d in zip(sent, due, strict=True)):
+        raise FrameError("malformed", "a message is due before it was sent")
+    return list(zip(sent, src, stamp, dests, faces, envs, due, strict=True))
 
 
 def _sent_src(letter: Letter) -> tuple[int, int]:
