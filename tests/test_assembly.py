@@ -13,8 +13,8 @@ import pytest
 from test_roles import FRAME, FakeContext, asks_of
 
 from robomotion_actors.checks.monitors import FrontSkewMonitor
-from robomotion_actors.physics.lattice import NZ, PX, PY, PZ, pack
-from robomotion_actors.roles import LMain
+from robomotion_actors.physics.lattice import NY, NZ, PX, PY, PZ, pack
+from robomotion_actors.roles import LChild1, LMain
 from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.builders import box
 from robomotion_actors.transport import Faults
@@ -22,22 +22,36 @@ from robomotion_actors.transport import Faults
 UPPER = o.HAS_BELOW  # an L-group of the second floor of a lone stack
 
 
-def test_a_true_frontend_above_an_incomplete_column_starts_nothing_ahead():
-    """A module waits ahead, the L-group is complete, but nobody below has said its column is
-    complete: no INIT-LMAIN."""
+def told_of(ctx: FakeContext, kind: int) -> list[int]:
+    return [face for face, k, _ in ctx.told if k == kind]
+
+
+def test_a_true_frontend_above_an_unknown_column_asks_below_and_starts_nothing():
+    """A module waits ahead, the L-group is complete, but whether the column below is complete
+    is not known: it asks below (ASM-READY, with its count of reversals) and starts nothing."""
     main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(UPPER), initialized=True)
     ctx = FakeContext(touching={PX, PY, PZ, NZ})
     main.on_tick(ctx)
+    assert (NZ, o.ASM_READY, (0,)) in ctx.asked
     assert asks_of(ctx, o.INIT_LMAIN) == []
 
 
 def test_a_true_frontend_on_a_complete_column_starts_a_new_l_group_ahead():
-    """ASM-READY from below: the module ahead is asked to become an L-main, in this frame."""
+    """The answer from below: the module ahead is asked to become an L-main, in this frame."""
     main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(UPPER), initialized=True)
-    assert main.on_question(FakeContext(), NZ, o.ASM_READY, ()) == ()
+    main.on_reply(FakeContext(), NZ, o.ASM_READY, (0,))
     ctx = FakeContext(touching={PX, PY, PZ, NZ})
     main.on_tick(ctx)
     assert asks_of(ctx, o.INIT_LMAIN) == [PX]
+
+
+def test_an_answer_given_in_the_other_direction_is_not_taken():
+    """ASM-READY answered by an L-main that has reversed once more means nothing here."""
+    main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(UPPER), initialized=True)
+    main.on_reply(FakeContext(), NZ, o.ASM_READY, (1,))
+    ctx = FakeContext(touching={PX, PY, PZ, NZ})
+    main.on_tick(ctx)
+    assert asks_of(ctx, o.INIT_LMAIN) == []
 
 
 def test_a_true_frontend_on_the_ground_needs_no_word_from_below():
@@ -49,27 +63,41 @@ def test_a_true_frontend_on_the_ground_needs_no_word_from_below():
 
 
 def test_a_true_frontend_waits_for_the_column_to_its_left():
-    """With a tunnel to its left, the ground floor waits for that column's ASM-READY too."""
+    """With a tunnel to its left, the ground floor asks that column and waits for its answer."""
     main = LMain(*FRAME, o.TRUE_FRONT, o.initial_flags(o.HAS_LEFT), initialized=True)
     ctx = FakeContext(touching={PX, PY, PZ})
     main.on_tick(ctx)
-    assert asks_of(ctx, o.INIT_LMAIN) == []
-    main.on_question(FakeContext(), 3, o.ASM_READY, ())  # from -y, the left
+    assert asks_of(ctx, o.ASM_READY) == [NY] and asks_of(ctx, o.INIT_LMAIN) == []
+    main.on_reply(FakeContext(), NY, o.ASM_READY, (0,))
     ctx = FakeContext(touching={PX, PY, PZ})
     main.on_tick(ctx)
     assert asks_of(ctx, o.INIT_LMAIN) == [PX]
 
 
+def test_an_l_main_says_its_column_is_complete_only_when_it_is():
+    """Asked from above: silent while an L-child has not answered, or while the column below is
+    not known to be complete (it asks below itself); then it answers with its count."""
+    incomplete = LMain(*FRAME, o.MIDDLE, o.initial_flags(0))
+    assert incomplete.on_question(FakeContext(), PZ, o.ASM_READY, (0,)) is None
+    upper = LMain(*FRAME, o.MIDDLE, o.initial_flags(UPPER), initialized=True)
+    ctx = FakeContext(touching={NZ})
+    assert upper.on_question(ctx, PZ, o.ASM_READY, (0,)) is None
+    assert asks_of(ctx, o.ASM_READY) == [NZ]
+    upper.on_reply(ctx, NZ, o.ASM_READY, (0,))
+    assert upper.on_question(FakeContext(), PZ, o.ASM_READY, (0,)) == (0,)
+
+
 def test_a_complete_front_l_group_on_a_complete_column_tells_above_and_right_once():
-    """Complete, on the ground: ASM-READY up and to the right, and not again next turn."""
+    """Complete, on the ground: a hint up and to the right (the questions stay the rule), and
+    not again next turn."""
     main = LMain(*FRAME, o.ALT_FRONT, o.initial_flags(o.HAS_ABOVE | o.HAS_RIGHT), True)
     ctx = FakeContext(touching={PY, PZ})
     main.on_tick(ctx)
-    assert sorted(asks_of(ctx, o.ASM_READY)) == [PY, PZ]
+    assert sorted(told_of(ctx, o.ASM_READY)) == [PY, PZ]
     again = FakeContext(touching={PY, PZ})
     main.dirty = True
     main.on_tick(again)
-    assert asks_of(again, o.ASM_READY) == []
+    assert told_of(again, o.ASM_READY) == []
 
 
 def test_an_incomplete_front_l_group_tells_nobody():
@@ -78,7 +106,27 @@ def test_an_incomplete_front_l_group_tells_nobody():
     ctx = FakeContext(touching={PY, PZ})
     main.on_start(ctx)
     main.on_tick(ctx)
-    assert asks_of(ctx, o.ASM_READY) == [] and asks_of(ctx, o.STOP_BEING_FRONTEND) == []
+    assert told_of(ctx, o.ASM_READY) == [] and asks_of(ctx, o.STOP_BEING_FRONTEND) == []
+
+
+def test_an_l_child_relays_the_column_question_inwards_and_keeps_the_answer():
+    """ASM-READY from above reaches L-child-1, which asks its L-main; once answered, the next
+    copy from above is answered at once."""
+    child = LChild1(o.MIDDLE, *FRAME)
+    ctx = FakeContext(touching={NZ, PZ})
+    assert child.on_question(ctx, PZ, o.ASM_READY, (0,)) is None
+    assert asks_of(ctx, o.ASM_READY) == [NZ]
+    child.on_reply(ctx, NZ, o.ASM_READY, (0,))
+    assert child.on_question(FakeContext(), PZ, o.ASM_READY, (0,)) == (0,)
+
+
+def test_an_l_child_with_nobody_beyond_answers_the_disassembly_question_itself():
+    """DIS-READY from the L-main, and no module above L-child-1: no L-group to wait for."""
+    child = LChild1(o.BACKEND, *FRAME)
+    assert child.on_question(FakeContext(touching={NZ}), NZ, o.DIS_READY, (0,)) == (0,)
+    ctx = FakeContext(touching={NZ, PZ})
+    assert child.on_question(ctx, NZ, o.DIS_READY, (0,)) is None
+    assert asks_of(ctx, o.DIS_READY) == [PZ]
 
 
 # -- the figure --------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ class FakeContext:
         self.cancelled: list[tuple] = []
         self.told: list[tuple] = []
         self.sent: list[tuple] = []
+        self.to_ctl: list[tuple] = []
         self.moves: list[tuple] = []
         self.became: list = []
         self.awake = False
@@ -58,6 +59,9 @@ class FakeContext:
 
     def cancel(self, face, kind):
         self.cancelled.append((face, kind))
+
+    def to_controller(self, kind, body=()):
+        self.to_ctl.append((kind, tuple(body)))
 
     def asking(self, face, kind):
         return any(a[:2] == (face, kind) for a in self.asked) and (face, kind) not in self.cancelled
@@ -232,11 +236,14 @@ def test_l_child_2_answers_ready_to_dis_by_what_is_behind_it():
 
 
 def test_an_l_child_relays_dis_ready_outwards():
-    """DIS-READY from the L-main goes on to the next L-group (L-child-1: upwards)."""
+    """DIS-READY from the L-main goes on to the next L-group (L-child-1: upwards); the L-main
+    hears the answer once the L-group above has given it."""
     child = LChild1(o.BACKEND, *FRAME)
-    ctx = FakeContext()
-    assert child.on_question(ctx, NZ, o.DIS_READY, ()) == ()
+    ctx = FakeContext(touching={NZ, PZ})
+    assert child.on_question(ctx, NZ, o.DIS_READY, (0,)) is None
     assert asks_of(ctx, o.DIS_READY) == [PZ]
+    child.on_reply(ctx, PZ, o.DIS_READY, (0,))
+    assert child.on_question(ctx, NZ, o.DIS_READY, (0,)) == (0,)
 
 
 # -- the L-main ---------------------------------------------------------------------------------
@@ -377,14 +384,17 @@ def test_a_modules_state_has_the_same_bound_in_a_cube_of_4_and_of_10():
     small = measure(4, 60)
     large = measure(10, 60)
     assert small["non_int"] == large["non_int"] == 0  # flat tuples of ints
-    for key in ("state", "asking", "answered", "mail"):
+    for key in ("state", "asking", "answered"):
         assert large[key] <= max(small[key], 1) + 1, key
-    assert large["state"] <= 8
+    # An L-child relaying between L-groups on every side (none in a cube of 4 has them all)
+    # may hold their one-way hints beside the questions: two letters more at most.
+    assert large["mail"] <= max(small["mail"], 1) + 2
+    assert large["state"] <= 9  # the L-main: frame, status, flags, acks, phase, dirty, reversals
     assert large["asking"] <= 6 and large["answered"] <= 12
 
 
 def test_an_l_childs_state_is_its_whole_state():
     """``state()`` is the role's whole state: an L-child's status and frame are in it."""
     child = LChild1(o.BACKEND, *FRAME)
-    assert len(child.state()) == 6
+    assert len(child.state()) == 8  # status, frame, path answer, dirty, two relayed answers
     assert o.BACKEND in child.state()

@@ -424,6 +424,7 @@ def test_the_context_is_the_only_window_and_it_is_narrow():
         "touching", "contact_changed", "can_move", "why_not",
         "changes", "watch",
         "move", "requested", "become", "stay_awake", "role",
+        "to_controller",  # one-way, to the external controller (SPEC 6)
     }  # fmt: skip
     rt = SerialRuntime(World([(0, 0, 0)]), [Idle()])
     assert not hasattr(rt.ctx, "__dict__")  # __slots__ only: nothing can be hung on it

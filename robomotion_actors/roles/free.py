@@ -29,9 +29,15 @@ class Free(Role):
     # -- messages -----------------------------------------------------------------------
     def on_question(self, ctx, face, kind, body):
         if kind == o.MOVE_DIRECTION:
+            if self.order == o.PUSH_ME and body[0] == o.AHEAD and face == OPPOSITE[self.fwd]:
+                # The path module behind clears the way of stragglers; this one is
+                # the path module of a true-frontend itself, and stays.
+                return ()
             if self.order == o.PUSH_ME and body[0] != o.PUSH_ME:
                 ctx.cancel(OPPOSITE[self.fwd], o.PUSH_REQUEST)
             self.order, self.fwd, self.side, self.up, self.face = body
+            if self.order == o.PUSH_ME:
+                self._clear_ahead(ctx)
             ctx.watch(self.watched())
             ctx.stay_awake()
             return ()
@@ -46,10 +52,10 @@ class Free(Role):
         if kind == o.INIT_LMAIN:
             from .lmain import LMain
 
-            fwd, side, up, neighbours = body
+            fwd, side, up, neighbours, rev = body
             if OPPOSITE[face] != fwd:
                 return None
-            ctx.become(LMain(fwd, side, up, o.ALT_FRONT, o.initial_flags(neighbours)))
+            ctx.become(LMain(fwd, side, up, o.ALT_FRONT, o.initial_flags(neighbours), rev=rev))
             return ()
         if kind == o.INIT_LCHILD:
             from .lchild import make_lchild
@@ -58,6 +64,10 @@ class Free(Role):
             return ()
         if kind == o.BACK_CLEAR:
             return (0 if ctx.touching(OPPOSITE[body[0]]) else 1,)
+        if kind == o.DIS_READY:
+            return (body[0],)  # no L-group here: nothing to wait for
+        if kind == o.REVERSE_DIRECTION:
+            return ()  # not an L-main: nothing to reverse
         return None
 
     def on_moved(self, ctx, how):
@@ -105,6 +115,8 @@ class Free(Role):
             self._go(ctx, fwd)
         elif code == o.PUSH_ME:
             behind = OPPOSITE[fwd]
+            if ctx.contact_changed(fwd):
+                self._clear_ahead(ctx)
             if ctx.touching(behind) and not ctx.touching(fwd):
                 if not ctx.asking(behind, o.PUSH_REQUEST):
                     ctx.ask(behind, o.PUSH_REQUEST)
@@ -128,6 +140,17 @@ class Free(Role):
             self._go(ctx, self.face)
         elif code == o.ENTER:
             self._go(ctx, fwd)
+
+    def _clear_ahead(self, ctx) -> None:
+        """In the path space of a true-frontend, a module ahead of this one (one
+        that was on its way by an older order when the direction changed) is
+        handed this L-group's order for what stands ahead: move in front of an
+        L-child (paper, Propositions 8 and 17)."""
+        fwd = self.fwd
+        if ctx.touching(fwd):
+            ctx.ask(fwd, o.MOVE_DIRECTION, o.order(o.AHEAD, fwd, self.side, self.up))
+        else:
+            ctx.cancel(fwd, o.MOVE_DIRECTION)
 
     def _go(self, ctx, face: int, kind: str = SLIDE) -> None:
         why = ctx.why_not(face, kind)

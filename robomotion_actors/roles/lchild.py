@@ -1,10 +1,12 @@
 """The L-CHILD role (paper, Algorithm 6).
 
 L-child-1 stands above its L-main; L-child-2 beside it.  Both answer their
-L-main's READY-TO-DIS checks, relay DIS-READY and ASM-READY between L-groups
-(L-child-1 vertically, L-child-2 sideways), and direct the free modules behind
-a backend L-group or ahead of a true-frontend one.  L-child-1 also gives the
-orders to the free module in the path space.
+L-main's READY-TO-DIS checks, relay the questions between L-groups (L-child-1
+vertically, L-child-2 sideways): DIS-READY from their L-main outwards (nobody
+there is an answer: no L-group to wait for), ASM-READY from outside to their
+L-main; each keeps the last answer it passed on, by count of reversals.  They
+direct the free modules behind a backend L-group or ahead of a true-frontend
+one.  L-child-1 also gives the orders to the free module in the path space.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from . import orders as o
 
 
 class LChild(Role):
-    __slots__ = ("status", "fwd", "side", "up", "p_clear", "dirty")
+    __slots__ = ("status", "fwd", "side", "up", "p_clear", "dirty", "dis_yes", "asm_yes")
     name = "lchild"
     child = 0
 
@@ -26,6 +28,8 @@ class LChild(Role):
         self.up = up
         self.p_clear = -1  # the path-space module's last answer to BACK-CLEAR (-1: none)
         self.dirty = True  # the status changed: give every order again
+        self.dis_yes = -1  # the count of reversals of the last DIS-READY answer passed on
+        self.asm_yes = -1  # the same for ASM-READY
 
     # Faces, in the L-group's frame (subclasses fix them).
     def to_main(self) -> int: ...
@@ -51,20 +55,41 @@ class LChild(Role):
         if kind == o.INIT_LCHILD and face == self.to_main():
             _, status, fwd, side, up = body
             if status != self.status or fwd != self.fwd:
+                if fwd != self.fwd:  # reversed: what is being relayed was meant for before
+                    ctx.cancel(self.outward(), o.DIS_READY)
+                    ctx.cancel(self.to_main(), o.ASM_READY)
                 self.status, self.fwd, self.side, self.up = status, fwd, side, up
                 self.dirty = True
                 self.path_orders(ctx, True)
                 ctx.stay_awake()
             return self.acknowledge(ctx)
-        if kind == o.DIS_READY or kind == o.ASM_READY:
-            inner, outer = self.to_main(), self.outward()
-            if face == inner:
-                ctx.ask(outer, kind, body)
-            elif face == outer:
-                ctx.ask(inner, kind, body)
-            else:
+        if kind == o.DIS_READY:
+            # The L-main asks whether the L-group beyond has started to come apart.
+            if face != self.to_main():
                 return None
-            return ()
+            rev = body[0]
+            outer = self.outward()
+            if self.dis_yes == rev or not ctx.touching(outer):
+                return (rev,)
+            if not ctx.asking(outer, o.DIS_READY):
+                ctx.ask(outer, o.DIS_READY, body)
+            return None
+        if kind == o.ASM_READY:
+            # The L-group beyond asks whether this column is complete.
+            if face != self.outward():
+                return None
+            rev = body[0]
+            if self.asm_yes == rev:
+                return (rev,)
+            inner = self.to_main()
+            if not ctx.asking(inner, o.ASM_READY):
+                ctx.ask(inner, o.ASM_READY, body)
+            return None
+        if kind == o.REVERSE_DIRECTION:
+            return ()  # not an L-main: nothing to reverse
+        if kind == o.BECOME_FREE and face == OPPOSITE[self.fwd]:
+            # The L-child behind, taken apart, asks for its way into the tunnel.
+            return self.behind_order() if self.is_back() else None
         if kind == o.READY_TO_DIS and face == self.to_main():
             return self.ready_to_dis(ctx)
         if kind == o.MOVE_DIRECTION:
@@ -80,9 +105,30 @@ class LChild(Role):
             return ()  # an order meant for a free module that this one no longer is
         return None
 
+    def on_tell(self, ctx, face, kind, body):
+        """Hints between L-groups, passed on at once: DIS-READY from outside in,
+        ASM-READY from the L-main out (the questions remain the rule)."""
+        if kind == o.DIS_READY and face == self.outward():
+            self.dis_yes = body[0]
+            ctx.tell(self.to_main(), kind, body)
+        elif kind == o.ASM_READY and face == self.to_main():
+            self.asm_yes = body[0]
+            ctx.tell(self.outward(), kind, body)
+
     def on_reply(self, ctx, face, kind, body):
         if kind == o.BACK_CLEAR:
             self.p_clear = body[0]
+        elif kind == o.DIS_READY and face == self.outward():
+            self.dis_yes = body[0]
+        elif kind == o.ASM_READY and face == self.to_main():
+            self.asm_yes = body[0]
+        elif kind == o.BECOME_FREE and face == self.fwd and self.status == o.BACKEND_CLEAR:
+            from .free import Free
+
+            ctx.become(Free(*body))
+
+    def is_back(self) -> bool:
+        return self.status == o.BACKEND or self.status == o.BACKEND_CLEAR
 
     def ready_to_dis(self, ctx) -> tuple | None:
         return (0 if ctx.touching(OPPOSITE[self.fwd]) else 1,)
@@ -103,6 +149,13 @@ class LChild(Role):
             direct(ctx, behind, self.behind_order(), dirty)
         else:
             direct(ctx, behind, None, dirty)
+        if status == o.BACKEND_CLEAR:
+            # Taken apart: the L-child ahead gives the way in (its MOVE-DIRECTION may
+            # have come, and been refused, before this L-group learnt its status).
+            if not ctx.asking(fwd, o.BECOME_FREE):
+                ctx.ask(fwd, o.BECOME_FREE)
+        else:
+            ctx.cancel(fwd, o.BECOME_FREE)
         if status == o.TRUE_FRONT:
             direct(ctx, fwd, self.ahead_order(), dirty)
         else:
@@ -183,12 +236,19 @@ class LChild1(LChild):
 
     def ready_to_dis(self, ctx) -> tuple | None:
         """Clear behind this module, and behind the path space (checked last,
-        through the module in the path space, which must be there)."""
+        through the module in the path space).  With nobody in the path space
+        (after a reversal: the tunnel's free modules may all be at its other
+        end), nothing is on its way in behind it either: a module behind the
+        path space is one that was routed there from behind this L-child, whose
+        place is checked first, or one pushed out ahead of a true-frontend, which
+        leaves the one that pushed it in the path space."""
         behind = OPPOSITE[self.fwd]
         path = self.side
-        if ctx.touching(behind) or not ctx.touching(path):
+        if ctx.touching(behind):
             self.p_clear = -1
             return (0,)
+        if not ctx.touching(path):
+            self.p_clear = 1
         if self.p_clear < 0:
             if not ctx.asking(path, o.BACK_CLEAR):
                 ctx.ask(path, o.BACK_CLEAR, (self.fwd,))

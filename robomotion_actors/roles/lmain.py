@@ -5,17 +5,29 @@ The L-main owns its L-group's status and decisions:
 * at the front (Algorithm 5 and Theorem 1): an alt-frontend completes its
   L-children, then takes the true-frontend status from the L-group behind it
   (STOP-BEING-FRONTEND / BECOME-TRUE-FRONTEND); a true-frontend starts a new
-  L-group ahead (INIT-LMAIN) only once it is complete and stands on the ground or
-  on a complete column (every L-group below it is complete), and the column to
-  its left is complete too: assembly goes bottom-up and sideways.  A front
-  L-group learns that from below and from the left: once it is complete and its
-  own column below is, it tells the L-groups above and to its right (ASM-READY);
+  L-group ahead (INIT-LMAIN) only once it stands on the ground or on a complete
+  column (every L-group below it is complete), and the column to its left is
+  complete too: assembly goes bottom-up and sideways.  It asks (ASM-READY, down
+  and to the left, relayed by the L-children there); an L-main answers once it
+  is complete and its own column below is;
 * at the back: once the L-group above and the one to its right have started to
-  disassemble (DIS-READY), it checks the spaces behind L-child-2, itself and
-  L-child-1 (and the path space) in that order, tells the L-groups below and to
-  its left (DIS-READY), and hands its backend status to the L-group ahead
-  (BECOME-BACKEND), whose reply turns it free;
+  disassemble (it asks them, DIS-READY, up and to the right; no L-group there
+  is an answer too), it checks the spaces behind L-child-2, itself and
+  L-child-1 (and the path space) in that order, and hands its backend status to
+  the L-group ahead (BECOME-BACKEND), whose reply turns it free;
+* REVERSE-DIRECTION (Algorithm 5, Propositions 10 to 17): it keeps the count of
+  reversals it acted on; a request with a count up to it is acknowledged only,
+  one above the next is ignored (the asker repeats), and the next one is acted
+  on exactly once: the direction is reversed, frontend and backend swap (a
+  backend becomes an alt-frontend, which takes the true-frontend status only
+  from an L-group behind it that has none), and the request goes on to the
+  L-mains ahead and behind through the question-reply layer.  The next count is
+  accepted only once both have answered (or nobody is there);
 * it re-initialises both L-children (INIT-LCHILD) whenever its status changes.
+
+Questions between L-groups carry the count of reversals of the asker, and are
+answered only by an L-main with the same count: what an L-group of the old
+direction says means nothing to one of the new.
 """
 
 from __future__ import annotations
@@ -29,16 +41,35 @@ from .lchild import direct
 B_WAIT, B_CHECK_CHILD2, B_CHECK_SELF, B_CHECK_CHILD1, B_CLEAR, B_TELL, B_HANDOVER = range(1, 8)
 # Phases of a frontend L-main.
 F_ASKED = 1  # true-frontend: asked the module ahead to become an L-main
+F_REVERSED = 2  # alt-frontend that was a backend: another L-group may stand beyond it
 
 V_ACK, H_ACK = 1, 2
 
+# Questions an L-main may have outstanding that a reversal makes meaningless.
+_STATUS_QUESTIONS = (
+    o.INIT_LMAIN,
+    o.STOP_BEING_FRONTEND,
+    o.BECOME_BACKEND,
+    o.READY_TO_DIS,
+    o.DIS_READY,
+    o.ASM_READY,
+    o.MOVE_DIRECTION,
+)
+
 
 class LMain(Role):
-    __slots__ = ("fwd", "side", "up", "status", "flags", "acks", "phase", "dirty")
+    __slots__ = ("fwd", "side", "up", "status", "flags", "acks", "phase", "dirty", "rev")
     name = "lmain"
 
     def __init__(
-        self, fwd: int, side: int, up: int, status: int, flags: int, initialized: bool = False
+        self,
+        fwd: int,
+        side: int,
+        up: int,
+        status: int,
+        flags: int,
+        initialized: bool = False,
+        rev: int = 0,
     ) -> None:
         self.fwd = fwd
         self.side = side
@@ -48,13 +79,20 @@ class LMain(Role):
         self.acks = V_ACK | H_ACK if initialized else 0
         self.phase = B_WAIT if status == o.BACKEND else 0
         self.dirty = True
+        self.rev = rev  # REVERSE-DIRECTION requests acted on (the next one expected: rev + 1)
 
     # -- the L-children -----------------------------------------------------------------
-    def _init_children(self, ctx) -> None:
+    def _init_children(self, ctx, present_only: bool = False) -> None:
+        """INIT-LCHILD to both places; with ``present_only``, a place with nobody
+        in it counts as answered (an L-group taken apart before it was complete)."""
         self.acks = 0
         frame = (self.status, self.fwd, self.side, self.up)
-        ctx.ask(self.up, o.INIT_LCHILD, (o.LCHILD1, *frame))
-        ctx.ask(self.side, o.INIT_LCHILD, (o.LCHILD2, *frame))
+        for face, child, ack in ((self.up, o.LCHILD1, V_ACK), (self.side, o.LCHILD2, H_ACK)):
+            if present_only and not ctx.touching(face):
+                self.acks |= ack
+                ctx.cancel(face, o.INIT_LCHILD)  # nobody may take the place in an old frame
+            else:
+                ctx.ask(face, o.INIT_LCHILD, (child, *frame))
 
     def _set_status(self, ctx, status: int) -> None:
         self.status = status
@@ -68,41 +106,73 @@ class LMain(Role):
             self._init_children(ctx)
         ctx.stay_awake()
 
+    @property
+    def complete(self) -> bool:
+        return self.acks == V_ACK | H_ACK
+
     # -- messages -----------------------------------------------------------------------
+    def on_tell(self, ctx, face, kind, body):
+        if kind == o.DIS_READY or kind == o.ASM_READY:
+            # A hint, ahead of the answer to the question (which stays the rule):
+            # relayed by the L-child on ``face`` as soon as the L-group beyond knew.
+            if body[0] == self.rev:
+                if kind == o.DIS_READY:
+                    bit = o.DIS_UP if face == self.up else o.DIS_SIDE if face == self.side else 0
+                else:
+                    down, left = OPPOSITE[self.up], OPPOSITE[self.side]
+                    bit = o.ASM_BELOW if face == down else o.ASM_LEFT if face == left else 0
+                if bit and not self.flags & bit:
+                    self.flags |= bit
+                    ctx.stay_awake()
+            return
+        if kind == o.REVERSE_DIRECTION and face == o.CONTROLLER_FACE:
+            count = body[0]
+            if count == self.rev + 1 and not self._spreading(ctx):
+                self._reverse(ctx, count, -1)
+            if count <= self.rev:
+                ctx.to_controller(o.ACK_REVERSE_DIRECTION, (count,))
+
     def on_question(self, ctx, face, kind, body):
         up, side, fwd = self.up, self.side, self.fwd
+        if kind == o.REVERSE_DIRECTION:
+            count = body[0]
+            if count == self.rev + 1 and not self._spreading(ctx):
+                self._reverse(ctx, count, face)
+            return () if count <= self.rev else None
+        if body and body[-1] != self.rev and kind in o.BETWEEN_GROUPS:
+            return None  # asked in another direction: wait until both agree
         if kind == o.DIS_READY:
-            if face == up:
-                self.flags |= o.DIS_UP
-            elif face == side:
-                self.flags |= o.DIS_SIDE
-            else:
+            # From below or from the left: has this L-group started to come apart?
+            if face != OPPOSITE[up] and face != OPPOSITE[side]:
                 return None
-            ctx.stay_awake()
-            return ()
+            return (self.rev,) if self.phase >= B_TELL and self._is_back() else None
         if kind == o.ASM_READY:
-            if face == OPPOSITE[up]:
-                self.flags |= o.ASM_BELOW
-            elif face == OPPOSITE[side]:
-                self.flags |= o.ASM_LEFT
-            else:
+            # From above or from the right: is this column complete?
+            if face != up and face != side:
                 return None
-            ctx.stay_awake()
-            return ()
+            if not self.complete:
+                return None
+            if not self.flags & o.ASM_BELOW:
+                self._ask_below(ctx)
+                return None
+            return (self.rev,)
         if kind == o.STOP_BEING_FRONTEND and face == fwd:
-            if self.status == o.TRUE_FRONT:
+            status = self.status
+            if status == o.ALT_FRONT:
+                return None  # not before it holds the true-frontend status itself
+            if status == o.TRUE_FRONT:
                 self._set_status(ctx, o.MIDDLE)
             return ()
         if kind == o.BECOME_BACKEND and face == OPPOSITE[fwd]:
             if self.status == o.MIDDLE:
                 self._set_status(ctx, o.BACKEND)
                 return ()
-            if self.status == o.BACKEND or self.status == o.BACKEND_CLEAR:
+            if self._is_back():
                 return ()
             return None  # a frontend cannot take the backend status
         if kind == o.MOVE_DIRECTION and face == fwd:
             # The new backend ahead directs this module: it accepted the handover.
-            if self.phase == B_HANDOVER:
+            if self.phase == B_HANDOVER and self._is_back():
                 from .free import Free
 
                 ctx.become(Free(*body))
@@ -117,8 +187,14 @@ class LMain(Role):
             # BECOME-TRUE-FRONTEND: the L-group behind gave up its frontend status.
             if self.status == o.ALT_FRONT:
                 self._set_status(ctx, o.TRUE_FRONT)
-        elif kind == o.INIT_LMAIN:
-            pass  # the new L-main ahead will take the frontend status from us
+        elif kind == o.INIT_LMAIN or kind == o.REVERSE_DIRECTION:
+            pass
+        elif body and body[-1] != self.rev and kind in o.BETWEEN_GROUPS:
+            return  # an answer given in the other direction
+        elif kind == o.DIS_READY:
+            self.flags |= o.DIS_UP if face == self.up else o.DIS_SIDE
+        elif kind == o.ASM_READY:
+            self.flags |= o.ASM_BELOW if face == OPPOSITE[self.up] else o.ASM_LEFT
         elif kind == o.READY_TO_DIS:
             ok = body[0] == 1
             if self.phase == B_CHECK_CHILD2 and face == self.side and ok:
@@ -127,21 +203,73 @@ class LMain(Role):
                 self.phase = B_CLEAR
         elif kind == o.BECOME_BACKEND:
             # BECOME-FREE: the L-group ahead is the backend now.
-            from .free import Free
+            if self.phase == B_HANDOVER:
+                from .free import Free
 
-            ctx.become(Free())
-            return
+                ctx.become(Free())
+                return
         ctx.stay_awake()
 
-    def _tell_disassembly(self, ctx) -> None:
-        """The spaces behind are clear: the L-children learn it, and the L-groups
-        below and to the left may start their own disassembly."""
-        self.status = o.BACKEND_CLEAR
-        self._init_children(ctx)
-        if self.flags & o.HAS_BELOW:
-            ctx.ask(OPPOSITE[self.up], o.DIS_READY)
-        if self.flags & o.HAS_LEFT:
-            ctx.ask(OPPOSITE[self.side], o.DIS_READY)
+    # -- reversal -----------------------------------------------------------------------
+    def _spreading(self, ctx) -> bool:
+        """Still passing the last reversal on to the L-main ahead or behind?"""
+        fwd = self.fwd
+        back = OPPOSITE[fwd]
+        for face in (fwd, back):
+            if ctx.asking(face, o.REVERSE_DIRECTION) and not ctx.touching(face):
+                ctx.cancel(face, o.REVERSE_DIRECTION)  # nobody there: nobody to tell
+        return ctx.asking(fwd, o.REVERSE_DIRECTION) or ctx.asking(back, o.REVERSE_DIRECTION)
+
+    def _reverse(self, ctx, count: int, came_from: int) -> None:
+        """Act on REVERSE-DIRECTION ``count`` (exactly once: ``count == rev + 1``)."""
+        self.rev = count
+        old = self.fwd
+        for face in range(6):
+            for kind in _STATUS_QUESTIONS:
+                ctx.cancel(face, kind)
+        for face in (old, OPPOSITE[old]):
+            if face != came_from and ctx.touching(face):
+                ctx.ask(face, o.REVERSE_DIRECTION, (count,))
+        self.fwd = OPPOSITE[old]
+        # What the neighbours said was said in the old direction.
+        self.flags = o.initial_flags(self.flags & o.NEIGHBOURS)
+        status = self.status
+        if status == o.MIDDLE:
+            self._set_status(ctx, o.MIDDLE)
+        elif status == o.TRUE_FRONT:
+            self._set_status(ctx, o.BACKEND)
+        elif status == o.ALT_FRONT and self.phase != F_REVERSED:
+            # Nothing stands beyond a new alt-frontend (paper, Proposition 13): as
+            # a backend it is clear behind at once; one not yet complete is taken
+            # apart as it is.
+            self.status = o.BACKEND_CLEAR
+            self.phase = B_CLEAR
+            self.dirty = True
+            self._init_children(ctx, present_only=not self.complete)
+            ctx.stay_awake()
+        elif status == o.ALT_FRONT:
+            # Was a backend, maybe with another, half taken apart, beyond it: the
+            # checks behind it are made again (of the L-children still there).
+            self.status = o.BACKEND
+            self.phase = B_WAIT
+            self.dirty = True
+            self._init_children(ctx, present_only=True)
+            ctx.stay_awake()
+        else:
+            self._set_status(ctx, o.ALT_FRONT)
+            self.phase = F_REVERSED
+
+    # -- questions to the neighbours ------------------------------------------------------
+    def _ask_below(self, ctx) -> None:
+        """Is the column below (and, for a true-frontend, to the left) complete?"""
+        flags = self.flags
+        if not flags & o.ASM_BELOW:
+            below = OPPOSITE[self.up]
+            if not ctx.asking(below, o.ASM_READY):
+                ctx.ask(below, o.ASM_READY, (self.rev,))
+
+    def _is_back(self) -> bool:
+        return self.status == o.BACKEND or self.status == o.BACKEND_CLEAR
 
     # -- decisions ----------------------------------------------------------------------
     def watched(self) -> int:
@@ -151,8 +279,6 @@ class LMain(Role):
             return 1 << self.fwd  # a module arriving ahead
         if status == o.BACKEND:
             return 1 << OPPOSITE[self.fwd]  # modules behind, to direct and to wait for
-        if self.phase == B_TELL:
-            return 1 << OPPOSITE[self.up] | 1 << OPPOSITE[self.side]  # relays leaving
         return 0
 
     def on_tick(self, ctx):
@@ -164,36 +290,41 @@ class LMain(Role):
             self.dirty = False
             return
         self.dirty = False
-        complete = self.acks == V_ACK | H_ACK
-        flags = self.flags
-        if status == o.TRUE_FRONT or status == o.ALT_FRONT:
+        complete = self.complete
+        if (status == o.TRUE_FRONT or status == o.ALT_FRONT) and complete:
+            flags = self.flags
+            if flags & o.ASM_BELOW and not flags & o.ASM_TOLD:
+                # This column is complete up to here: a hint to the L-groups above
+                # and to the right, which would otherwise ask.
+                self.flags = flags | o.ASM_TOLD
+                if flags & o.HAS_ABOVE:
+                    ctx.tell(self.up, o.ASM_READY, (self.rev,))
+                if flags & o.HAS_RIGHT:
+                    ctx.tell(self.side, o.ASM_READY, (self.rev,))
+        if status == o.TRUE_FRONT:
             if not complete:
                 return
-            if flags & o.ASM_BELOW and not flags & o.ASM_TOLD:
-                # This column is complete up to here: the L-group above may build
-                # ahead of itself, and so may the one to the right.
-                if flags & o.HAS_ABOVE:
-                    ctx.ask(self.up, o.ASM_READY)
-                if flags & o.HAS_RIGHT:
-                    ctx.ask(self.side, o.ASM_READY)
-                self.flags = flags = flags | o.ASM_TOLD
-            if status == o.TRUE_FRONT:
-                # A new L-group ahead, once a module stands there and this L-group
-                # rests on complete columns below and to its left (paper, Theorem 1:
-                # at most one new L-group hangs off the front of a tunnel).
-                if (
-                    self.phase == 0
-                    and flags & o.ASM_BELOW
-                    and flags & o.ASM_LEFT
-                    and ctx.touching(self.fwd)
-                ):
-                    nb = flags & o.NEIGHBOURS
-                    ctx.ask(self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, nb))
-                    self.phase = F_ASKED
-            else:
-                behind = OPPOSITE[self.fwd]
-                if not ctx.asking(behind, o.STOP_BEING_FRONTEND):
-                    ctx.ask(behind, o.STOP_BEING_FRONTEND)
+            flags = self.flags
+            # A new L-group ahead, once a module stands there and this L-group
+            # rests on complete columns below and to its left (paper, Theorem 1:
+            # at most one new L-group hangs off the front of a tunnel).
+            if self.phase != 0:
+                return
+            if not flags & o.ASM_BELOW:
+                self._ask_below(ctx)
+            if not flags & o.ASM_LEFT:
+                left = OPPOSITE[self.side]
+                if not ctx.asking(left, o.ASM_READY):
+                    ctx.ask(left, o.ASM_READY, (self.rev,))
+            if flags & o.ASM_BELOW and flags & o.ASM_LEFT and ctx.touching(self.fwd):
+                nb = flags & o.NEIGHBOURS
+                ctx.ask(self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, nb, self.rev))
+                self.phase = F_ASKED
+        elif status == o.ALT_FRONT:
+            # Complete: take the true-frontend status from the L-group behind.
+            behind = OPPOSITE[self.fwd]
+            if complete and not ctx.asking(behind, o.STOP_BEING_FRONTEND):
+                ctx.ask(behind, o.STOP_BEING_FRONTEND, (self.rev,))
         else:
             self._backend(ctx, complete, dirty)
 
@@ -206,33 +337,50 @@ class LMain(Role):
         if phase == B_WAIT:
             if complete:
                 self.phase = phase = B_CHECK_CHILD2
+        # (An L-child place left empty, in an L-group taken apart before a
+        # reversal, has nothing to check.)
         if phase == B_CHECK_CHILD2:
-            if not ctx.asking(self.side, o.READY_TO_DIS):
+            if not ctx.touching(self.side):
+                self.phase = phase = B_CHECK_SELF
+            elif not ctx.asking(self.side, o.READY_TO_DIS):
                 ctx.ask(self.side, o.READY_TO_DIS)
-        elif phase == B_CHECK_SELF:
+        if phase == B_CHECK_SELF:
             if not ctx.touching(behind):
                 self.phase = phase = B_CHECK_CHILD1
         if phase == B_CHECK_CHILD1:
-            if not ctx.asking(self.up, o.READY_TO_DIS):
+            if not ctx.touching(self.up):
+                self.phase = phase = B_CLEAR
+            elif not ctx.asking(self.up, o.READY_TO_DIS):
                 ctx.ask(self.up, o.READY_TO_DIS)
-        elif phase == B_CLEAR:
+        if phase == B_CLEAR:
             # Clear behind: disassemble once the L-groups above and to the right
-            # have started (disassembly goes top-down and sideways).
-            if self.flags & o.DIS_UP and self.flags & o.DIS_SIDE:
-                self.phase = phase = B_TELL
-                self._tell_disassembly(ctx)
-                ctx.watch(self.watched())
-        elif phase == B_TELL:
-            below, left = OPPOSITE[self.up], OPPOSITE[self.side]
-            # A relay that is gone has delivered: its L-group only breaks up after
-            # it heard DIS-READY (the reply may have been lost on the way).
-            for face in (below, left):
+            # have started (disassembly goes top-down and sideways).  Nobody in an
+            # L-child place: no L-group can stand beyond it.
+            flags = self.flags
+            for face, bit in ((self.up, o.DIS_UP), (self.side, o.DIS_SIDE)):
+                if flags & bit:
+                    continue
                 if not ctx.touching(face):
-                    ctx.cancel(face, o.DIS_READY)
-            if (
-                complete
-                and not ctx.asking(below, o.DIS_READY)
-                and not ctx.asking(left, o.DIS_READY)
-            ):
-                ctx.ask(self.fwd, o.BECOME_BACKEND)
+                    self.flags = flags = flags | bit
+                elif not ctx.asking(face, o.DIS_READY):
+                    ctx.ask(face, o.DIS_READY, (self.rev,))
+            if flags & o.DIS_UP and flags & o.DIS_SIDE:
+                self.phase = phase = B_TELL
+                # Coming apart: a hint to the L-groups below and to the left.
+                if flags & o.HAS_BELOW:
+                    ctx.tell(OPPOSITE[self.up], o.DIS_READY, (self.rev,))
+                if flags & o.HAS_LEFT:
+                    ctx.tell(OPPOSITE[self.side], o.DIS_READY, (self.rev,))
+                if self.status == o.BACKEND:
+                    self.status = o.BACKEND_CLEAR
+                    self._init_children(ctx)
+                ctx.watch(self.watched())
+        if phase == B_TELL:
+            # Coming apart: an L-child place left empty has nobody to tell any more.
+            for face, ack in ((self.up, V_ACK), (self.side, H_ACK)):
+                if not self.acks & ack and not ctx.touching(face):
+                    ctx.cancel(face, o.INIT_LCHILD)
+                    self.acks |= ack
+            if self.complete:
+                ctx.ask(self.fwd, o.BECOME_BACKEND, (self.rev,))
                 self.phase = B_HANDOVER

@@ -50,10 +50,20 @@ INIT_LMAIN = int(Kind.INIT_LMAIN)
 INIT_LCHILD = int(Kind.INIT_LCHILD)
 STOP_BEING_FRONTEND = int(Kind.STOP_BEING_FRONTEND)
 BECOME_BACKEND = int(Kind.BECOME_BACKEND)
+BECOME_FREE = int(Kind.BECOME_FREE)
 READY_TO_DIS = int(Kind.READY_TO_DIS)
 DIS_READY = int(Kind.DIS_READY)
 ASM_READY = int(Kind.ASM_READY)
 BACK_CLEAR = int(Kind.BACK_CLEAR)
+REVERSE_DIRECTION = int(Kind.REVERSE_DIRECTION)
+ACK_REVERSE_DIRECTION = int(Kind.ACK_REVERSE_DIRECTION)
+
+# Questions between L-groups: their body ends with the asker's count of reversals,
+# and only an L-main with the same count answers.
+BETWEEN_GROUPS = frozenset({STOP_BEING_FRONTEND, BECOME_BACKEND, DIS_READY, ASM_READY})
+
+# The face on which the external controller's broadcasts arrive (not one of the six).
+CONTROLLER_FACE = 6
 
 
 def initial_flags(neighbours: int) -> int:

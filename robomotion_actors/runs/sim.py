@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import resource
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,6 +24,7 @@ from ..roles.lmain import LMain
 from ..runtime import MODELS
 from ..transport import Faults
 from .builders import Layout
+from .controller import Controller, tunnel_of_cell
 
 MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
 
@@ -61,6 +62,8 @@ class Simulation:
         convex_transitions: bool = False,
         runtime_options: dict[str, Any] | None = None,
         progress: Callable[[int, float], None] | None = None,
+        control: Sequence[tuple[str, int | None, float | None]] = (),
+        controller_options: dict[str, Any] | None = None,
     ) -> None:
         if model not in MODELS:
             raise ValueError(f"unknown execution model {model!r}; choose from {sorted(MODELS)}")
@@ -84,6 +87,18 @@ class Simulation:
             convex_transitions=convex_transitions,
             **(runtime_options or {}),
         )
+        # The external controller (SPEC 6): it knows the tunnels of the start layout.
+        pos = self.world.pos
+        tunnels = {tunnel_of_cell(pos[i]) for i, r in enumerate(layout.roles) if r.name == "lmain"}
+        self.controller = Controller(
+            self.runtime,
+            sorted(tunnels),
+            tunnel_of=lambda mid: tunnel_of_cell(self.world.pos[mid]),
+            seed=seed,
+            **(controller_options or {}),
+        )
+        # Scheduled requests: (request, at step, at distance travelled), in order.
+        self.control = sorted(control, key=lambda c: (c[1] is None, c[1] or 0, c[2] or 0.0))
 
     async def run(self) -> Outcome:
         world, rt = self.world, self.runtime
@@ -108,10 +123,14 @@ class Simulation:
                 reached = False
                 deadlock = None
                 authority = rt.authority
+                controller, control = self.controller, list(self.control)
                 t = 0
                 while t < self.max_steps:
                     moves = await rt.advance()
                     t = rt.t
+                    while control and _due(control[0], t, (world.sum_x - x0) / n):
+                        controller.request(control.pop(0)[0])
+                    controller.step(t)
                     changed = authority.take_changed()
                     if trace is not None:
                         if moves:
@@ -141,6 +160,7 @@ class Simulation:
             wall = time.perf_counter() - started
             metrics = self.metrics(t, (world.sum_x - x0) / n, reached, violations, wall)
             metrics["deadlock"] = deadlock is not None
+            metrics["control"] = self.controller.records()
             # How far a tunnel's L-groups reach past the tunnel below (checks/monitors/skew.py).
             metrics["front_skew"] = skew.worst if skew is not None else None
             if trace is not None:
@@ -206,6 +226,14 @@ class Simulation:
                     }
                 )
         return {"step": t, "idle_steps": self.watchdog, "lgroups": stuck}
+
+
+def _due(entry: tuple[str, int | None, float | None], t: int, distance: float) -> bool:
+    """Is a scheduled request due at step ``t``, ``distance`` travelled?"""
+    _, at_step, at_distance = entry
+    if at_step is not None:
+        return t >= at_step
+    return at_distance is not None and distance >= at_distance
 
 
 def _record(m) -> list:

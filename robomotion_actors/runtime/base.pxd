@@ -13,12 +13,13 @@ cdef class Runtime:
     cdef dict __dict__
     cdef object __weakref__
     cdef public object world, seed, authority, faults, policy, transport, _capacity, retry_every
-    cdef public list modules, _pos, role_changes
+    cdef public list modules, _pos, role_changes, controller_inbox
     cdef public dict _occ
     cdef public bint _lossy, _direct, _instant
     cdef public Context ctx
     cdef public long long t
     cdef public long long sent, delivered, dropped, unroutable, overflow, link_broken, stale, turns
+    cdef public long long controller_delivered, controller_dropped
 
     @cython.locals(ctx=Context, m=Module)
     cpdef start(self)

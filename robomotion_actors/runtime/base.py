@@ -21,6 +21,7 @@ from .actor import ABORTED, MOVED, PULLED, PUSHED, Module, Role
 from .context import Context
 
 TELL = int(Tag.TELL)
+CONTROLLER_FACE = 6  # where the external controller's broadcasts arrive (not a face)
 # For each neighbour of a changed cell: the offset to it, and its face that senses the cell.
 _SENSORS = tuple((DELTA[f], OPPOSITE[f], 1 << OPPOSITE[f]) for f in range(6))
 
@@ -80,6 +81,9 @@ class Runtime:
         self.link_broken = 0  # arrived after sender and receiver stopped touching
         self.stale = 0  # read by nobody: the receiver moved before its turn
         self.turns = 0
+        self.controller_inbox: list[tuple[int, int, tuple]] = []  # (module, kind, body)
+        self.controller_delivered = 0
+        self.controller_dropped = 0
 
     # -- set-up ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -182,6 +186,30 @@ class Runtime:
             mail.append(env)
         self.delivered += 1
         return True
+
+    def broadcast(self, targets, kind: int, body: tuple = ()) -> int:
+        """The external controller's broadcast (SPEC 6): a one-way message to each
+        module of ``targets`` (ids), read at its next turn as arriving on the face
+        ``CONTROLLER_FACE``; each copy is lost with the ``controller_drop``
+        probability.  Returns how many arrived."""
+        env = (TELL, int(kind), 0, tuple(body))
+        policy = self.policy
+        modules = self.modules
+        arrived = 0
+        for mid in targets:
+            if policy is not None and not policy.controller_delivers():
+                self.controller_dropped += 1
+                continue
+            m = modules[mid]
+            if m.mail is None:
+                m.mail = [CONTROLLER_FACE, env]
+            else:
+                m.mail.append(CONTROLLER_FACE)
+                m.mail.append(env)
+            arrived += 1
+            self.wake(m)
+        self.controller_delivered += arrived
+        return arrived
 
     # -- turns ----------------------------------------------------------------------------
     def turn(self, m: Module) -> None:
@@ -311,4 +339,6 @@ class Runtime:
             "moves_denied": sum(a.denied.values()),
             "moves_aborted": a.aborted,
             "turns": self.turns,
+            "controller_delivered": self.controller_delivered,
+            "controller_dropped": self.controller_dropped,
         }

@@ -56,6 +56,10 @@ class Context:
         ep = self._m.ep
         return ep is not None and ep.asking(face, kind)
 
+    def to_controller(self, kind: int, body: tuple = ()) -> None:
+        """Send a one-way message to the external controller (SPEC 6)."""
+        self._rt.controller_inbox.append((self._m.id, kind, tuple(body)))
+
     # -- sensing ------------------------------------------------------------------------
     def touching(self, face: int) -> bool:
         """Does a module touch this module's ``face``?"""

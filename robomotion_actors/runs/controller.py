@@ -1,0 +1,166 @@
+"""The external controller (SPEC 6; paper, sections 3.4, 6.2 and 7.2).
+
+It stands outside the robot.  As the paper assumes, it knows the tunnels: when a
+module answers, it can tell which tunnel that module is in (here, from the
+module's position: the tunnel of the start layout whose cross-section holds it).
+The modules know nothing of this.
+
+A request is broadcast with a counter (REVERSE-DIRECTION carries the number of
+the reversal, 1, 2, ...).  The first broadcast of a request reaches only a
+fraction ``reach`` of the modules (drawn from the seed), every later one all of
+them; each copy is lost with the ``controller_drop`` probability (the runtime's
+broadcast applies it).  The broadcast is repeated every ``repeat_every`` steps
+until at least one L-main of every tunnel has acknowledged it, and only then is
+the next request sent: requests are queued and go out one at a time, in order.
+
+``Controller.request(kind)`` is the whole of its public surface for a caller
+(the scenario's ``[[control]]`` entries, ``robomotion control``, and later a
+Zenoh service); ``step`` is called by the simulation once a time step.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from protocols.messages import Kind
+
+from ..physics.lattice import unpack
+from ..random_streams import stream
+
+REVERSE = "reverse"
+TURN_LEFT = "turn-left"
+TURN_RIGHT = "turn-right"
+REQUESTS = (REVERSE, TURN_LEFT, TURN_RIGHT)
+IMPLEMENTED = (REVERSE,)
+
+_ACK = int(Kind.ACK_REVERSE_DIRECTION)
+_REVERSE = int(Kind.REVERSE_DIRECTION)
+
+
+class ControlError(ValueError):
+    """A request the controller cannot send."""
+
+
+@dataclass
+class Sent:
+    """One request and what became of it."""
+
+    request: str
+    count: int
+    queued: int  # the step at which it was asked for
+    first_sent: int | None = None
+    acknowledged: int | None = None  # the step at which the last tunnel acknowledged
+    broadcasts: int = 0
+    tunnels_acknowledged: set = field(default_factory=set)
+
+    def record(self) -> dict:
+        return {
+            "request": self.request,
+            "count": self.count,
+            "queued": self.queued,
+            "first_sent": self.first_sent,
+            "acknowledged": self.acknowledged,
+            "broadcasts": self.broadcasts,
+        }
+
+
+def tunnel_of_cell(cell: int) -> tuple[int, int]:
+    """The tunnel (of the start layout, along ``x``) whose cross-section holds ``cell``."""
+    _, y, z = unpack(cell)
+    return (y // 2, z // 2)
+
+
+class Controller:
+    """Broadcasts requests to a runtime's modules and waits for every tunnel."""
+
+    def __init__(
+        self,
+        runtime,
+        tunnels: Sequence[tuple[int, int]],
+        *,
+        tunnel_of: Callable[[int], tuple[int, int]],
+        seed: int = 0,
+        reach: float = 1.0,
+        repeat_every: int = 1,
+    ) -> None:
+        if not 0.0 < reach <= 1.0:
+            raise ControlError(f"broadcast reach must be above 0 and at most 1, got {reach}")
+        if repeat_every < 1:
+            raise ControlError(f"repeat_every must be at least 1, got {repeat_every}")
+        self.runtime = runtime
+        self.tunnels = frozenset(tunnels)
+        self.tunnel_of = tunnel_of
+        self.reach = reach
+        self.repeat_every = repeat_every
+        self._rng = stream(seed, "controller/reach")
+        self._queue: deque[Sent] = deque()
+        self.current: Sent | None = None
+        self.done: list[Sent] = []
+        self.reversals = 0  # counters handed out so far
+        self._last = 0  # the step of the latest broadcast
+        self.t = 0
+
+    # -- the public surface ---------------------------------------------------------------
+    def request(self, kind: str) -> Sent:
+        """Queue a request: ``"reverse"`` (``"turn-left"`` and ``"turn-right"`` are not
+        implemented yet and are refused)."""
+        if kind not in REQUESTS:
+            raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
+        if kind not in IMPLEMENTED:
+            raise ControlError(f"{kind}: CHANGE-DIRECTION (turns) is not implemented yet")
+        self.reversals += 1
+        sent = Sent(kind, self.reversals, self.t)
+        self._queue.append(sent)
+        return sent
+
+    @property
+    def idle(self) -> bool:
+        """No request waiting or being repeated."""
+        return self.current is None and not self._queue
+
+    def records(self) -> list[dict]:
+        """Every request so far, in order, with when it was sent and acknowledged."""
+        out = [s.record() for s in self.done]
+        if self.current is not None:
+            out.append(self.current.record())
+        out += [s.record() for s in self._queue]
+        return out
+
+    # -- once a step ----------------------------------------------------------------------
+    def step(self, t: int) -> None:
+        """Read the modules' answers, then send or repeat what is due."""
+        self.t = t
+        rt = self.runtime
+        inbox = rt.controller_inbox
+        cur = self.current
+        if inbox:
+            rt.controller_inbox = []
+            if cur is not None:
+                for mid, kind, body in inbox:
+                    if kind == _ACK and body and body[0] == cur.count:
+                        cur.tunnels_acknowledged.add(self.tunnel_of(mid))
+        if cur is not None and cur.tunnels_acknowledged >= self.tunnels:
+            cur.acknowledged = t
+            self.done.append(cur)
+            self.current = cur = None
+        if cur is None:
+            if not self._queue:
+                return
+            self.current = cur = self._queue.popleft()
+            cur.first_sent = t
+            n = len(rt.modules)
+            if self.reach >= 1.0:
+                targets: Sequence[int] = range(n)
+            else:
+                rnd = self._rng.random
+                targets = [mid for mid in range(n) if rnd() < self.reach]
+            self._send(cur, targets)
+        elif t - self._last >= self.repeat_every:
+            self._send(cur, range(len(rt.modules)))
+
+    def _send(self, cur: Sent, targets: Sequence[int]) -> None:
+        self.runtime.broadcast(targets, _REVERSE, (cur.count,))
+        cur.broadcasts += 1
+        self._last = self.t
