@@ -257,3 +257,59 @@ def test_the_controller_refuses_what_it_cannot_send(simulate):
     with pytest.raises(ControlError, match="not implemented"):
         sim.controller.request("turn-left")
     assert sim.controller.idle
+
+
+# -- scenarios ----------------------------------------------------------------------------------
+
+
+def test_a_scenario_schedules_requests_at_a_step_or_a_distance():
+    """``[[control]]`` entries: ``at`` a step or ``at_distance`` travelled; the controller's
+    reach and repeat interval in ``[controller]``."""
+    from robomotion_actors.runs.scenario import Scenario
+
+    s = Scenario.from_dict(
+        {
+            "world": {"size": 4},
+            "controller": {"reach": 0.5, "repeat_every": 3},
+            "control": [{"request": "reverse", "at": 20}, {"request": "reverse", "at_distance": 1}],
+        }
+    )
+    sim = s.to_simulation()
+    assert sim.control == [("reverse", 20, None), ("reverse", None, 1.0)]
+    assert (sim.controller.reach, sim.controller.repeat_every) == (0.5, 3)
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ({"request": "reverse"}, 'exactly one of "at"'),
+        ({"request": "reverse", "at": 3, "at_distance": 1.0}, 'exactly one of "at"'),
+        ({"request": "turn-left", "at": 3}, "not implemented"),
+        ({"request": "jump", "at": 3}, "must be one of"),
+        ({"request": "reverse", "at": 0}, "must be an integer >= 1"),
+        ({"request": "reverse", "at": 3, "when": 1}, "unknown key"),
+    ],
+)
+def test_a_bad_control_entry_is_named_in_one_line(entry, message):
+    """Every problem of a ``[[control]]`` entry is a ScenarioError naming ``control[0]``."""
+    from robomotion_actors.runs.scenario import Scenario, ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"control\[0\]") as info:
+        Scenario.from_dict({"control": [entry]})
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_request_at_a_distance_goes_out_once_the_robot_has_travelled_it(simulate):
+    """``at_distance = 1.5``: the request is queued at the first step with distance >= 1.5."""
+    track = [0.0]
+    _, outcome = simulate(
+        cube(4),
+        seed=1,
+        goal=None,
+        max_steps=60,
+        control=[("reverse", None, 1.5)],
+        progress=lambda t, d: track.append(d),
+    )
+    [record] = outcome.metrics["control"]
+    first = next(t for t, d in enumerate(track) if d >= 1.5)
+    assert record["queued"] == first and record["first_sent"] == first

@@ -103,15 +103,16 @@ class Controller:
         self.t = 0
 
     # -- the public surface ---------------------------------------------------------------
-    def request(self, kind: str) -> Sent:
+    def request(self, kind: str, t: int | None = None) -> Sent:
         """Queue a request: ``"reverse"`` (``"turn-left"`` and ``"turn-right"`` are not
-        implemented yet and are refused)."""
+        implemented yet and are refused).  ``t``: the step it is asked at (default: the
+        last step the controller saw); it goes out at the next :meth:`step`."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
         if kind not in IMPLEMENTED:
             raise ControlError(f"{kind}: CHANGE-DIRECTION (turns) is not implemented yet")
         self.reversals += 1
-        sent = Sent(kind, self.reversals, self.t)
+        sent = Sent(kind, self.reversals, self.t if t is None else t)
         self._queue.append(sent)
         return sent
 

@@ -25,6 +25,14 @@
     trace = "runs/faults.jsonl"
     json = "runs/faults.json"
 
+    [controller]              # the external controller (SPEC 6)
+    reach = 1.0               # fraction of the modules its first broadcast reaches
+    repeat_every = 1          # steps between repeats, until every tunnel acknowledged
+
+    [[control]]               # requests, sent in order, one at a time
+    request = "reverse"       # reverse (turn-left and turn-right: not implemented yet)
+    at = 40                   # at this step, or: at_distance = 2.5 (units travelled)
+
 Every table forbids unknown keys. ``load_scenario`` turns every problem (a
 missing file, bad TOML, a bad key or value) into a ``ScenarioError`` whose
 message names the key, such as ``faults.drop: must be between 0 and 1, got 1.5``.
@@ -239,6 +247,41 @@ class RuntimeConfig(_Table):
         return opts
 
 
+class ControllerConfig(_Table):
+    """The external controller (SPEC 6): how far its broadcasts reach, how often it repeats."""
+
+    reach: Annotated[StrictFloat, AfterValidator(_probability)] = 1.0
+    repeat_every: Positive = 1
+
+    @field_validator("reach")
+    @classmethod
+    def _reaches_someone(cls, v: float) -> float:
+        if v <= 0.0:
+            raise ValueError(f"must be above 0 (a broadcast that reaches nobody), got {v}")
+        return v
+
+
+class ControlEntry(_Table):
+    """One scheduled request: at a step, or once the robot has travelled a distance (the mean
+    ``x`` of the modules minus its value at step 0, as for the goal)."""
+
+    request: Literal["reverse", "turn-left", "turn-right"]
+    at: Positive | None = None
+    at_distance: StrictFloat | StrictInt | None = None
+
+    @model_validator(mode="after")
+    def _one_time(self) -> ControlEntry:
+        if (self.at is None) == (self.at_distance is None):
+            raise ValueError('give exactly one of "at" (a step) and "at_distance" (units)')
+        if self.request != "reverse":
+            raise ValueError(f"{self.request}: CHANGE-DIRECTION (turns) is not implemented yet")
+        return self
+
+    def entry(self) -> tuple[str, int | None, float | None]:
+        d = None if self.at_distance is None else float(self.at_distance)
+        return (self.request, self.at, d)
+
+
 class OutputConfig(_Table):
     """Where results go; relative paths are taken from the current directory."""
 
@@ -259,6 +302,8 @@ class Scenario(_Table):
     faults: FaultsConfig = Field(default_factory=FaultsConfig)
     runtime: RuntimeConfig = Field(default_factory=RuntimeConfig)
     output: OutputConfig = Field(default_factory=OutputConfig)
+    controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    control: list[ControlEntry] = Field(default_factory=list)
 
     @classmethod
     def default(cls) -> Scenario:
@@ -335,6 +380,8 @@ class Scenario(_Table):
             convex_transitions=s.convex_transitions,
             runtime_options=s.runtime.options(s.run.model),
             progress=progress,
+            control=[c.entry() for c in s.control],
+            controller_options=s.controller.model_dump(),
         )
 
 
@@ -433,6 +480,8 @@ def _table_of(annotation: Any) -> Any:
 
 __all__ = [
     "MODELS",
+    "ControlEntry",
+    "ControllerConfig",
     "FaultsConfig",
     "OutputConfig",
     "RunConfig",

@@ -129,7 +129,7 @@ class Simulation:
                     moves = await rt.advance()
                     t = rt.t
                     while control and _due(control[0], t, (world.sum_x - x0) / n):
-                        controller.request(control.pop(0)[0])
+                        controller.request(control.pop(0)[0], t)
                     controller.step(t)
                     changed = authority.take_changed()
                     if trace is not None:
