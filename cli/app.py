@@ -4,6 +4,7 @@ robomotion run [SCENARIO] [options]   one scenario, progress bar and summary tab
 robomotion sweep [options]            the cube test over sizes x seeds x models: CSV and plots
 robomotion trace verify PATH          replay a trace against SPEC 2 and SPEC 3
 robomotion trace render PATH          a picture of a trace at one step; an HTML 3D replay
+robomotion control reverse [SCENARIO] REVERSE-DIRECTION sent live to a wall-clock run
 robomotion bench ...                  benchmarks (``cli/bench.py``, loaded on use)
 """
 
@@ -13,6 +14,7 @@ import importlib
 
 import typer
 
+from . import control as control_cmd
 from . import render as render_cmd
 from . import run as run_cmd
 from . import sweep as sweep_cmd
@@ -30,6 +32,7 @@ app.command("run")(run_cmd.run)
 app.command("sweep")(sweep_cmd.sweep)
 trace_cmd.app.command("render")(render_cmd.render)
 app.add_typer(trace_cmd.app, name="trace")
+app.add_typer(control_cmd.app, name="control")
 
 
 @app.command(

@@ -313,3 +313,15 @@ def test_a_request_at_a_distance_goes_out_once_the_robot_has_travelled_it(simula
     [record] = outcome.metrics["control"]
     first = next(t for t, d in enumerate(track) if d >= 1.5)
     assert record["queued"] == first and record["first_sent"] == first
+
+
+def test_the_figures_of_a_reversal_are_measured_from_the_run():
+    """The measurement behind the README's figures: on a small cube every L-main reversed within
+    a few steps of the request, the centre of mass turned, and the run stayed clean."""
+    from robomotion_actors.runs.steering import reversal_effect
+
+    f = reversal_effect(4, at=30, after=90, reach=0.2)
+    assert f["violations"] == 0 and not f["deadlock"] and f["front_skew"] <= 1
+    assert 1 <= f["acknowledged"] <= f["all_reversed"] <= 20
+    assert 0 <= f["turned"] <= 20 and f["backward_speed"] > 0.6 * f["forward_speed"]
+    assert f["full_effect"] < 60

@@ -1,0 +1,116 @@
+"""How long a change of direction takes to take full effect (the figures of the README).
+
+For one reversal requested at step ``at`` of a cube run:
+
+- ``acknowledged``: steps from the request until an L-main of every tunnel has acknowledged it
+  (the controller's view);
+- ``all_reversed``: steps until every L-main of the robot has acted on it (read from the
+  roles by this measurement, which no module sees);
+- ``turned``: steps until the centre of mass turned: its furthest point along the old
+  direction, after which it only comes back;
+- ``full_effect``: what the reversal costs, in steps, against one that took effect at once
+  and at the forward speed ``v`` measured before the request: ``(T - at) - (x(at) - x(T)) / v``
+  at the last step ``T`` (``x``: the distance travelled).  The robot moving back at full speed
+  from step ``at + full_effect`` on would be where it is at ``T``.
+
+    python -m robomotion_actors.runs.steering --side 8 --drop 0.3
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+from typing import Any
+
+from ..transport import Faults
+from .builders import cube
+from .sim import Simulation
+
+
+def reversal_effect(
+    side: int = 8,
+    *,
+    model: str = "serial",
+    seed: int = 1,
+    drop: float = 0.0,
+    at: int = 60,
+    after: int = 240,
+    reach: float = 1.0,
+    controller_drop: float = 0.0,
+) -> dict[str, Any]:
+    """The figures of one reversal at step ``at``, the run going on ``after`` steps more."""
+    track = [0.0]
+    everyone: list[int | None] = [None]
+    box: list[Simulation] = []
+
+    def progress(t: int, distance: float) -> None:
+        track.append(distance)
+        if everyone[0] is None and t >= at:
+            if all(m.role.rev >= 1 for m in box[0].runtime.modules if m.role.name == "lmain"):
+                everyone[0] = t
+
+    sim = Simulation(
+        cube(side),
+        model=model,
+        seed=seed,
+        goal=None,
+        max_steps=at + after,
+        faults=Faults(drop=drop, controller_drop=controller_drop),
+        control=[("reverse", at, None)],
+        controller_options={"reach": reach},
+        progress=progress,
+    )
+    box.append(sim)
+    outcome = asyncio.run(sim.run())
+    m = outcome.metrics
+    [record] = m["control"]
+    speed = (track[at] - track[at // 4]) / (at - at // 4)  # forward, after the start-up
+    top = max(range(at, len(track)), key=lambda t: track[t])
+    end = len(track) - 1
+    full = (end - at) - (track[at] - track[end]) / speed
+    return {
+        "side": side,
+        "model": model,
+        "seed": seed,
+        "drop": drop,
+        "requested_at": at,
+        "forward_speed": speed,
+        "backward_speed": (track[top] - track[-1]) / (len(track) - 1 - top),
+        "acknowledged": record["acknowledged"] - at if record["acknowledged"] else None,
+        "all_reversed": everyone[0] - at if everyone[0] is not None else None,
+        "turned": top - at,
+        "full_effect": round(full, 1),
+        "reach": reach,
+        "controller_drop": controller_drop,
+        "violations": m["violations"],
+        "deadlock": m["deadlock"],
+        "front_skew": m["front_skew"],
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--side", type=int, default=8)
+    p.add_argument("--model", default="serial")
+    p.add_argument("--seeds", type=int, default=5, help="seeds 1 .. N")
+    p.add_argument("--drop", type=float, default=0.0)
+    p.add_argument("--at", type=int, default=60)
+    p.add_argument("--reach", type=float, default=1.0)
+    p.add_argument("--controller-drop", type=float, default=0.0)
+    args = p.parse_args()
+    for seed in range(1, args.seeds + 1):
+        figures = reversal_effect(
+            args.side,
+            model=args.model,
+            seed=seed,
+            drop=args.drop,
+            at=args.at,
+            reach=args.reach,
+            controller_drop=args.controller_drop,
+        )
+        print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
