@@ -655,15 +655,37 @@ const FILL = D.colours.map(c => FACES.map(f => {
 }));
 const EDGE = D.colours.map(c => shade(c, 0.5));
 
-// the ground: every cell the robot stands on from start to goal, with a margin
+// the ground: every cell the robot stands on in the whole replay (whichever way it goes,
+// reversed or turned), and the goal ahead of the start, with a margin
 let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity, zTop = 0;
 for (let i = 0; i < n; i++) {
   x0 = Math.min(x0, pos[3 * i]); x1 = Math.max(x1, pos[3 * i]);
   y0 = Math.min(y0, pos[3 * i + 1]); y1 = Math.max(y1, pos[3 * i + 1]);
   zTop = Math.max(zTop, pos[3 * i + 2]);
 }
-const gx0 = x0 - 1, gx1 = x1 + 2 + (D.goal || 0), gy0 = y0 - 1, gy1 = y1 + 2;
-const centre = [(gx0 + gx1) / 2, (gy0 + gy1) / 2, (zTop + 1) / 2];
+let tx0 = x0, tx1 = x1 + (D.goal || 0), ty0 = y0, ty1 = y1;
+{
+  const p = Int32Array.from(pos);
+  for (const e of D.events) for (const code of e[1]) {
+    const id = Math.floor(code / 27), d = code % 27;
+    const x = p[3 * id] += Math.floor(d / 9) - 1, y = p[3 * id + 1] += Math.floor(d / 3) % 3 - 1;
+    const z = p[3 * id + 2] += d % 3 - 1;
+    tx0 = Math.min(tx0, x); tx1 = Math.max(tx1, x); ty0 = Math.min(ty0, y); ty1 = Math.max(ty1, y);
+    zTop = Math.max(zTop, z);
+  }
+}
+const gx0 = tx0 - 1, gx1 = tx1 + 2, gy0 = ty0 - 1, gy1 = ty1 + 2;
+// the frame follows the robot: centred on its bounding box at the step shown, as large as
+// the robot at the start with its way to the goal (so the zoom stays put while it travels)
+const span0 = Math.hypot(x1 - x0 + 3 + (D.goal || 0), y1 - y0 + 3, zTop + 1);
+function robotCentre() {
+  let bx0 = Infinity, bx1 = -Infinity, by0 = Infinity, by1 = -Infinity;
+  for (let i = 0; i < n; i++) {
+    const x = pos[3 * i], y = pos[3 * i + 1];
+    if (x < bx0) bx0 = x; if (x > bx1) bx1 = x; if (y < by0) by0 = y; if (y > by1) by1 = y;
+  }
+  return [(bx0 + bx1 + 1) / 2, (by0 + by1 + 1) / 2, (zTop + 1) / 2];
+}
 
 function draw() {
   const dpr = window.devicePixelRatio || 1;
@@ -676,8 +698,8 @@ function draw() {
   const cy = Math.cos(yaw), sy = Math.sin(yaw), cp = Math.cos(pitch), sp = Math.sin(pitch);
   const eye = [cp * cy, cp * sy, sp];         // towards the viewer
   const right = [-sy, cy, 0], up = [-sp * cy, -sp * sy, cp];
-  const span = Math.hypot(gx1 - gx0, gy1 - gy0, zTop + 1);
-  const scale = zoom * 0.95 * Math.min(w, h * 1.3) / span;
+  const centre = robotCentre();
+  const scale = zoom * 0.95 * Math.min(w, h * 1.3) / span0;
   const px = p => w / 2 + scale * ((p[0] - centre[0]) * right[0] + (p[1] - centre[1]) * right[1]);
   const py = p => h / 2 - scale * ((p[0] - centre[0]) * up[0] + (p[1] - centre[1]) * up[1]
                                    + (p[2] - centre[2]) * up[2]);
