@@ -5,6 +5,7 @@ robomotion sweep [options]            the cube test over sizes x seeds x models:
 robomotion trace verify PATH          replay a trace against SPEC 2 and SPEC 3
 robomotion trace render PATH          a picture of a trace at one step; an HTML 3D replay
 robomotion serve authority|host|router  the processes of a multi-host run over Zenoh
+robomotion control reverse [SCENARIO] REVERSE-DIRECTION sent live to a wall-clock run
 robomotion bench ...                  benchmarks (``cli/bench.py``, loaded on use)
 """
 
@@ -22,6 +23,7 @@ try:  # recent typer vendors click (no public alias of these); older releases us
 except ImportError:  # pragma: no cover - depends on the installed typer
     from click.exceptions import ClickException, NoArgsIsHelpError  # type: ignore
 
+from . import control as control_cmd
 from . import render as render_cmd
 from . import run as run_cmd
 from . import serve as serve_cmd
@@ -68,6 +70,7 @@ app.command("sweep")(sweep_cmd.sweep)
 trace_cmd.app.command("render")(render_cmd.render)
 app.add_typer(trace_cmd.app, name="trace")
 app.add_typer(serve_cmd.app, name="serve")
+app.add_typer(control_cmd.app, name="control")
 
 
 @app.command(
