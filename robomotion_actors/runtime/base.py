@@ -56,6 +56,7 @@ class Runtime:
         self._capacity = self.faults.mailbox_capacity
         self.transport = transport or InProcessTransport()
         self.transport.bind(self.deliver)
+        self.transport.attach(len(self.modules))
         # Hand envelopes straight to the transport unless a model times them itself.
         # (Through the class dict: compiled, ``Runtime._post`` would be the C method.)
         self._direct = type(self)._post is Runtime.__dict__["_post"]

@@ -22,9 +22,16 @@ class Transport(ABC):
 
     now: int = 0
 
+    n_modules: int | None = None
+
     def bind(self, deliver: Deliver) -> None:
         """Install the callback that puts an envelope in a module's mailbox."""
         self.deliver = deliver
+
+    def attach(self, n_modules: int) -> None:
+        """Be told how many modules the run has: frames from or for any other module
+        are dropped and counted (``protocols.ingress``), never handed to ``deliver``."""
+        self.n_modules = n_modules
 
     @abstractmethod
     def send(self, src: int, stamp: int, dest: int, face_in: int, env: tuple, due: int) -> None:
