@@ -22,7 +22,8 @@ err = Console(stderr=True, highlight=False)
 
 def fail(message: str, code: int = USAGE) -> NoReturn:
     """Print ``robomotion: message`` on stderr (one line, no traceback) and exit."""
-    err.print(f"robomotion: {message}", markup=False, soft_wrap=True)
+    one_line = message.replace("\r", "\\r").replace("\n", "\\n")  # names may hold newlines
+    err.print(f"robomotion: {one_line}", markup=False, soft_wrap=True)
     raise typer.Exit(code)
 
 

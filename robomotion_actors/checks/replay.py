@@ -217,14 +217,16 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
     name = os.fspath(path)
     records = numbered_records(name)
     _, header = next(records)  # the reader guarantees a header, then an init
-    where, init = next(records)
+    _, init = next(records)
     cells = [(m[1], m[2], m[3]) for m in sorted(init["modules"])]
     n = len(cells)
     scenario = header["scenario"]
     try:
         expect = expectations(scenario, n)
     except ScenarioUnreadable as e:
-        raise TraceError(f"{where.rpartition(':')[0] or name}: {e}") from None
+        for _ in records:  # the file's own errors come first, as for every reader
+            pass
+        raise TraceError(f"{name}: {e}") from None
     convex = scenario.get("convex_transitions") is True
     world = _Lattice(cells)
     start_x = world.sum_x

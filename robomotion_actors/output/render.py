@@ -150,18 +150,26 @@ def load_replay(path: str | os.PathLike[str]) -> Replay:
     current = list(roles)
     events: list[Event] = []
     end = 0
+    contradiction: TraceError | None = None
     for at, record in records:
         kind = record["type"]
         if kind == "end":
             end = record["t"]
             continue
+        if contradiction is not None:
+            continue  # read on: the file's own errors come first, as for every reader
         t = record["t"]
         if not events or events[-1].t != t:
             events.append(Event(t))
         if kind == "step":
-            _replay_moves(record, pos, where, events[-1], at)
+            try:
+                _replay_moves(record, pos, where, events[-1], at)
+            except TraceError as e:
+                contradiction = e
         else:
             _replay_roles(record, current, role_names, events[-1])
+    if contradiction is not None:
+        raise contradiction
     return Replay(cells, roles, role_names, events, end, header)
 
 

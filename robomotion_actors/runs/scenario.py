@@ -37,6 +37,7 @@ message lost, every turn skipped, every turn paused) is refused rather than run.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tomllib
@@ -488,6 +489,8 @@ def _key(loc: tuple[int | str, ...]) -> str:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
+            if not (part and all(c.isalnum() or c in "_-" for c in part) and part.isascii()):
+                part = json.dumps(part)  # a key the file quoted: quoted here, on one line
             out += f".{part}" if out else part
     return out
 
