@@ -2,6 +2,7 @@
 
 robomotion run [SCENARIO] [options]   one scenario, progress bar and summary table
 robomotion sweep [options]            the cube test over sizes x seeds x models: CSV and plots
+robomotion soak [options]             many seeded faulty runs: safety, then liveness
 robomotion trace verify PATH          replay a trace against SPEC 2 and SPEC 3
 robomotion trace render PATH          a picture of a trace at one step; an HTML 3D replay
 robomotion bench ...                  benchmarks (``cli/bench.py``, loaded on use)
@@ -15,6 +16,7 @@ import typer
 
 from . import render as render_cmd
 from . import run as run_cmd
+from . import soak as soak_cmd
 from . import sweep as sweep_cmd
 from . import trace as trace_cmd
 from .common import fail
@@ -28,6 +30,7 @@ app = typer.Typer(
 )
 app.command("run")(run_cmd.run)
 app.command("sweep")(sweep_cmd.sweep)
+app.command("soak")(soak_cmd.soak)
 trace_cmd.app.command("render")(render_cmd.render)
 app.add_typer(trace_cmd.app, name="trace")
 

@@ -12,9 +12,16 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from robomotion_actors.runs.checkpoint import (
+    CheckpointError,
+    Checkpoints,
+    read_checkpoint,
+    resume,
+)
 from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
 
 from .common import FAILED, err, fail, one_line_json, out, output_path, write_json_atomically
+from .interrupt import StopOnSignal
 
 LISTED = 10  # violations listed in the summary
 
@@ -49,9 +56,52 @@ def run(
         int | None, typer.Option(help="Check the invariants every K steps; 0: off.")
     ] = None,
     max_steps: Annotated[int | None, typer.Option(help="Stop after this many steps.")] = None,
+    checkpoint_every: Annotated[
+        int | None,
+        typer.Option(help="Write a checkpoint every K steps (and where interrupted)."),
+    ] = None,
+    checkpoint: Annotated[
+        Path | None,
+        typer.Option(help="The checkpoint file (default: the trace's path + .checkpoint)."),
+    ] = None,
+    resume_from: Annotated[
+        Path | None,
+        typer.Option("--resume", help="Continue the run saved in this checkpoint."),
+    ] = None,
 ) -> None:
-    """Run a scenario; exit 0 if it reached its goal with no violation and no deadlock."""
-    s = _scenario(scenario)
+    """Run a scenario; exit 0 if it reached its goal with no violation and no deadlock.
+
+    Ctrl-C or SIGTERM stops it at the next step boundary: the trace and the metrics
+    so far are written, marked incomplete (a second Ctrl-C stops at once)."""
+    params = dict(locals())
+    with StopOnSignal() as stop:  # from the start: a stop asked while setting up is kept
+        _run(stop, **params)
+
+
+def _run(
+    stop: StopOnSignal,
+    scenario: Path | None,
+    seed: int | None,
+    model: Model | None,
+    size: int | None,
+    drop_rate: float | None,
+    trace: Path | None,
+    json_out: bool,
+    monitor_every: int | None,
+    max_steps: int | None,
+    checkpoint_every: int | None,
+    checkpoint: Path | None,
+    resume_from: Path | None,
+) -> None:
+    ck = None
+    if resume_from is not None:
+        try:
+            ck = read_checkpoint(resume_from)
+            s = _scenario(scenario) if scenario is not None else ck.scenario()
+        except CheckpointError as e:
+            fail(str(e))
+    else:
+        s = _scenario(scenario)
     changes: dict[str, Any] = {
         key: value
         for key, value in (
@@ -72,15 +122,22 @@ def run(
 
     trace_path = output_path(s.output.trace, "trace") if s.output.trace else None
     json_path = output_path(s.output.json_path, "metrics file") if s.output.json_path else None
+    checkpoints = _checkpoints(s, checkpoint_every, checkpoint, trace_path)
     show_progress = not json_out and err.is_terminal
     try:
         if show_progress:
             with ProgressBar(s) as update:
-                outcome = asyncio.run(s.to_simulation(trace_path=trace_path, progress=update).run())
+                sim = _simulation(s, ck, trace_path, update)
+                sim.checkpoints = checkpoints
+                outcome = asyncio.run(sim.run(should_stop=stop.requested))
         else:
-            outcome = asyncio.run(s.to_simulation(trace_path=trace_path).run())
+            sim = _simulation(s, ck, trace_path, None)
+            sim.checkpoints = checkpoints
+            outcome = asyncio.run(sim.run(should_stop=stop.requested))
     except KeyboardInterrupt:
-        fail("interrupted; no results written", 130)
+        fail("interrupted twice; stopped at once, no results written", 130)
+    except CheckpointError as e:
+        fail(str(e))
     except OSError as e:  # the trace could not be written (disk full, permissions)
         fail(f"{e.filename or 'output'}: {e.strerror or e}")
 
@@ -91,8 +148,38 @@ def run(
         typer.echo(one_line_json(result))
     else:
         _summary(s, outcome, result, trace_path, json_path)
+    if outcome.interrupted:
+        written = ", ".join(str(p) for p in (trace_path, json_path) if p is not None)
+        fail(
+            f"interrupted ({stop.name}) at step {result['steps']}"
+            + (f"; written so far, marked incomplete: {written}" if written else ""),
+            stop.exit_code,
+        )
     if not _succeeded(result):
         raise typer.Exit(FAILED)
+
+
+def _checkpoints(
+    s: Scenario, every: int | None, path: Path | None, trace_path: Path | None
+) -> Checkpoints | None:
+    """Where and how often the run writes its checkpoint (``None``: it does not)."""
+    if every is None:
+        if path is not None:
+            fail("--checkpoint: give --checkpoint-every K too")
+        return None
+    if every < 1:
+        fail(f"--checkpoint-every: must be an integer >= 1, got {every}")
+    if path is None:
+        base = os.fspath(trace_path) if trace_path is not None else f"{s.name}.jsonl"
+        path = Path(base + ".checkpoint")
+    return Checkpoints(output_path(os.fspath(path), "checkpoint"), every, s)
+
+
+def _simulation(s: Scenario, ck: Any, trace_path: Path | None, progress: Any) -> Any:
+    """A fresh simulation of ``s``, or the one saved in the checkpoint ``ck``."""
+    if ck is None:
+        return s.to_simulation(trace_path=trace_path, progress=progress)
+    return resume(ck, s, trace_path=trace_path, progress=progress)
 
 
 def _scenario(path: Path | None) -> Scenario:
@@ -171,9 +258,12 @@ def _summary(
     json_path: Path | None,
 ) -> None:
     ok = _succeeded(m)
+    caption = "reached the goal, no violation, no deadlock" if ok else "FAILED"
+    if outcome.interrupted:
+        caption = f"INTERRUPTED at step {m['steps']}: the figures so far"
     table = Table(
         title=f"robomotion run: {s.name}",
-        caption="reached the goal, no violation, no deadlock" if ok else "FAILED",
+        caption=caption,
         show_header=False,
     )
     table.add_column("metric")

@@ -120,7 +120,8 @@ class _HeapOnly(AsynchronousRuntime):
             return
         self._scheduled[m.id] = 1
         when = max(self._next_ok[m.id], self.now, float(m.until))
-        heapq.heappush(self._heap, (when, next(self._seq), TURN, m.id))
+        self._seq += 1
+        heapq.heappush(self._heap, (when, self._seq, TURN, m.id))
 
     async def advance(self):
         self.t = t = self.t + 1

@@ -100,8 +100,8 @@ def test_size_and_sides_must_match_the_shape() -> None:
 def test_an_unknown_key_is_rejected_and_the_allowed_keys_are_listed() -> None:
     """extra="forbid" everywhere: a typo names itself and what was meant."""
     assert error_of({"run": {"sed": 3}}) == (
-        "s.toml: run.sed: unknown key (allowed: goal, max_steps, model, monitor_every, seed,"
-        " watchdog)"
+        "s.toml: run.sed: unknown key (allowed: goal, heal_at, max_steps, model, monitor_every,"
+        " seed, watchdog)"
     )
     assert error_of({"wrold": {}}).startswith("s.toml: wrold: unknown key (allowed: ")
     assert "output.jsn: unknown key (allowed: json, trace)" in error_of({"output": {"jsn": "x"}})

@@ -89,13 +89,57 @@ class TraceWriter:
         if changes:
             self._write({"type": "roles", "t": t, "changes": changes})
 
-    def end(self, t: int, metrics: Mapping[str, Any]) -> None:
-        """The last record: the final step ``T`` and the run's metrics."""
+    def end(self, t: int, metrics: Mapping[str, Any], *, incomplete: bool = False) -> None:
+        """The last record: the final step ``T`` and the run's metrics.  A run stopped
+        before its end (interrupted) says so: ``"incomplete": true``, with the
+        metrics so far."""
         self._expect("init", "step")
         if t < self._last_t:
             raise ValueError(f"end at step {t} before the last step {self._last_t}")
-        self._write({"type": "end", "t": t, "metrics": dict(metrics)})
+        record: dict[str, Any] = {"type": "end", "t": t}
+        if incomplete:
+            record["incomplete"] = True
+        record["metrics"] = dict(metrics)
+        self._write(record)
         self._state = "end"
+
+    def position(self) -> tuple[int, int, str]:
+        """Where the trace stands: bytes written (flushed to the ``.part`` file), the
+        last step written, and the last record's kind; ``continued`` takes them."""
+        self._file.flush()
+        return self._file.buffer.tell(), self._last_t, self._state
+
+    @classmethod
+    def continued(
+        cls,
+        path: str | os.PathLike[str],
+        prefix: str | os.PathLike[str],
+        position: tuple[int, int, str],
+    ) -> TraceWriter:
+        """A writer that goes on from ``position`` of an earlier trace: the first
+        bytes of ``prefix`` (a trace, or a ``.part`` file) up to there, then what
+        is written next.  The prefix is copied, or cut in place when it is this
+        trace's own ``.part`` file."""
+        offset, last_t, state = position
+        self = cls.__new__(cls)
+        self.path = os.fspath(path)
+        self.part_path = self.path + ".part"
+        if os.path.exists(self.part_path) and os.path.samefile(prefix, self.part_path):
+            with open(self.part_path, "r+b") as f:
+                f.truncate(offset)
+        else:
+            with open(prefix, "rb") as src, open(self.part_path, "wb") as dst:
+                left = offset
+                while left > 0:
+                    chunk = src.read(min(left, 1 << 20))
+                    if not chunk:
+                        raise ValueError(f"{os.fspath(prefix)}: shorter than {offset} bytes")
+                    dst.write(chunk)
+                    left -= len(chunk)
+        self._file = open(self.part_path, "a", encoding="utf-8", newline="\n", buffering=1 << 20)
+        self._last_t = last_t
+        self._state = state
+        return self
 
     def close(self) -> None:
         """Flush the trace and move it into place under its final name."""

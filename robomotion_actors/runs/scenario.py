@@ -14,6 +14,7 @@
     # goal = 5                # default: the length along x minus 1
     monitor_every = 1         # 0: monitors off
     watchdog = 200            # steps without a move before a deadlock is declared
+    heal_at = 0               # the faults stop at the end of this step; 0: never
 
     [faults]                  # every field of transport.Faults
     drop = 0.3
@@ -199,6 +200,7 @@ class RunConfig(_Table):
     goal: Positive | None = None  # units of distance along +x; default: length - 1
     monitor_every: Count = 1  # 0: monitors off; k: check every k steps
     watchdog: Count = 200  # steps without a move before a deadlock; 0: off
+    heal_at: Count = 0  # the faults stop at the end of this step (a soak's safety phase); 0: never
 
 
 class FaultsConfig(_Table):
@@ -313,16 +315,18 @@ class Scenario(_Table):
         *,
         trace_path: str | os.PathLike[str] | None = None,
         progress: Callable[[int, float], None] | None = None,
+        restore: Mapping[str, Any] | None = None,
     ):
         """The ``Simulation`` of this scenario (with ``overrides`` applied first).
 
-        ``trace_path`` replaces ``output.trace`` for this simulation only."""
+        ``trace_path`` replaces ``output.trace`` for this simulation only; ``restore``
+        (a checkpoint's state) continues a run instead of building its world."""
         from .sim import Simulation  # the simulation pulls in the whole runtime
 
         s = self.override(overrides) if overrides else self
         path = trace_path if trace_path is not None else s.output.trace
         return Simulation(
-            s.world.layout(),
+            s.world.layout() if restore is None else None,
             model=s.run.model,
             seed=s.run.seed,
             goal=s.goal,
@@ -330,11 +334,13 @@ class Scenario(_Table):
             faults=s.faults.to_faults(),
             monitor_every=s.run.monitor_every,
             watchdog=s.run.watchdog,
+            heal_at=s.run.heal_at,
             trace_path=os.fspath(path) if path is not None else None,
             scenario=s.header(),
             convex_transitions=s.convex_transitions,
             runtime_options=s.runtime.options(s.run.model),
             progress=progress,
+            restore=dict(restore) if restore is not None else None,
         )
 
 

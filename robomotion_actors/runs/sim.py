@@ -40,6 +40,20 @@ class Outcome:
     metrics: dict[str, Any]
     violations: list[Violation] = field(default_factory=list)
     deadlock: dict[str, Any] | None = None
+    interrupted: bool = False  # stopped at a step boundary on request, before the end
+
+
+@dataclass
+class RunState:
+    """What the step loop carries from one step to the next (a checkpoint saves it
+    with the runtime and the monitors)."""
+
+    x0: int  # the sum of the modules' x at step 0
+    t: int = 0
+    idle: int = 0  # steps since the latest move
+    pending: set[int] = field(default_factory=set)  # cells changed since the last check
+    violations: list[Violation] = field(default_factory=list)
+    wall: float = 0.0  # wall seconds of the earlier sessions of a resumed run
 
 
 class Simulation:
@@ -47,7 +61,7 @@ class Simulation:
 
     def __init__(
         self,
-        layout: Layout,
+        layout: Layout | None,
         *,
         model: str = "serial",
         seed: int = 0,
@@ -56,11 +70,13 @@ class Simulation:
         faults: Faults | None = None,
         monitor_every: int = 1,
         watchdog: int = 200,
+        heal_at: int = 0,
         trace_path: str | None = None,
         scenario: dict[str, Any] | None = None,
         convex_transitions: bool = False,
         runtime_options: dict[str, Any] | None = None,
         progress: Callable[[int, float], None] | None = None,
+        restore: dict[str, Any] | None = None,
     ) -> None:
         if model not in MODELS:
             raise ValueError(f"unknown execution model {model!r}; choose from {sorted(MODELS)}")
@@ -72,9 +88,22 @@ class Simulation:
         self.faults = faults or Faults()
         self.monitor_every = monitor_every
         self.watchdog = watchdog
+        self.heal_at = heal_at  # the faults stop at the end of this step (0: never)
         self.trace_path = trace_path
         self.scenario = scenario or {}
         self.progress = progress
+        self.trace: TraceWriter | None = None  # opened by ``run`` unless given (a resume)
+        self.checkpoints: Any = None  # ``save(simulation)`` every ``every`` steps, if set
+        if restore is not None:
+            # A run resumed from a checkpoint: its runtime (with the world), monitors
+            # and step loop as they were at the checkpoint's step boundary.
+            self.runtime = restore["runtime"]
+            self.world = self.runtime.world
+            self.monitor: InvariantMonitor | None = restore["monitor"]
+            self.state: RunState | None = restore["state"]
+            return
+        if layout is None:
+            raise ValueError("a simulation needs a layout, or the state to restore")
         self.world = World(layout.cells)
         self.runtime = MODELS[model](
             self.world,
@@ -84,33 +113,60 @@ class Simulation:
             convex_transitions=convex_transitions,
             **(runtime_options or {}),
         )
+        self.monitor = None
+        self.state = None
 
-    async def run(self) -> Outcome:
+    def saved(self) -> dict[str, Any]:
+        """The state a checkpoint keeps (at a step boundary): ``Simulation(...,
+        restore=saved)`` continues from it."""
+        return {"runtime": self.runtime, "monitor": self.monitor, "state": self.state}
+
+    async def run(self, should_stop: Callable[[], bool] | None = None) -> Outcome:
+        """Run to the goal, the step limit or a deadlock.  ``should_stop`` is asked
+        at every step boundary (before the first step too): when it answers yes the
+        run ends there, and its trace and metrics are marked incomplete."""
         world, rt = self.world, self.runtime
         n = world.n
         started = time.perf_counter()
-        monitor = InvariantMonitor(world.occ, n) if self.monitor_every > 0 else None
-        violations: list[Violation] = list(monitor.initial_check()) if monitor else []
-        trace = TraceWriter(self.trace_path, self.seed, self.scenario) if self.trace_path else None
+        fresh = self.state is None
+        if fresh:
+            self.monitor = InvariantMonitor(world.occ, n) if self.monitor_every > 0 else None
+        monitor = self.monitor
+        initial = list(monitor.initial_check()) if fresh and monitor is not None else []
+        if self.trace is None and self.trace_path:
+            self.trace = TraceWriter(self.trace_path, self.seed, self.scenario)
+        trace = self.trace
+        interrupted = False
         try:
-            if trace is not None:
+            if trace is not None and fresh:
                 trace.init(
                     [[i, *unpack(world.pos[i]), r.name] for i, r in enumerate(self.layout.roles)]
                 )
             with settled():
-                rt.start()
-                rt.role_changes.clear()
-                x0 = world.sum_x
+                if fresh:
+                    rt.start()
+                    rt.role_changes.clear()
+                    self.state = RunState(world.sum_x, violations=initial)
+                st = self.state
+                assert st is not None
+                x0 = st.x0
+                violations = st.violations
                 target = None if self.goal is None else self.goal * n
-                pending: set[int] = set()
-                idle = 0
                 reached = False
                 deadlock = None
                 authority = rt.authority
-                t = 0
+                checkpoints = self.checkpoints
+                t = st.t
                 while t < self.max_steps:
+                    if should_stop is not None and should_stop():
+                        interrupted = True
+                        if checkpoints is not None:
+                            st.wall += time.perf_counter() - started
+                            started = time.perf_counter()
+                            checkpoints.save(self)
+                        break
                     moves = await rt.advance()
-                    t = rt.t
+                    t = st.t = rt.t
                     changed = authority.take_changed()
                     if trace is not None:
                         if moves:
@@ -121,33 +177,45 @@ class Simulation:
                         rt.role_changes = []
                     reached = target is not None and world.sum_x - x0 >= target
                     if monitor is not None:
-                        pending |= changed
+                        st.pending |= changed
                         if reached or t % self.monitor_every == 0:
-                            violations.extend(monitor.check(t, pending))
-                            pending = set()
+                            violations.extend(monitor.check(t, st.pending))
+                            st.pending = set()
                     if self.progress is not None:
                         self.progress(t, (world.sum_x - x0) / n)
                     if reached:
                         break
-                    idle = 0 if (moves or authority.in_flight) else idle + 1
-                    if self.watchdog and idle >= self.watchdog:
+                    st.idle = 0 if (moves or authority.in_flight) else st.idle + 1
+                    if self.watchdog and st.idle >= self.watchdog:
                         deadlock = self.stuck_report(t)
                         break
-            if monitor is not None and pending:
-                violations.extend(monitor.check(t, pending))
-            wall = time.perf_counter() - started
+                    if t == self.heal_at:
+                        rt.heal()
+                    if checkpoints is not None and t % checkpoints.every == 0:
+                        st.wall += time.perf_counter() - started
+                        started = time.perf_counter()
+                        checkpoints.save(self)
+            if monitor is not None and st.pending:
+                violations.extend(monitor.check(t, st.pending))
+            wall = st.wall + time.perf_counter() - started
             metrics = self.metrics(t, (world.sum_x - x0) / n, reached, violations, wall)
             metrics["deadlock"] = deadlock is not None
+            if interrupted:
+                metrics["incomplete"] = True
             if trace is not None:
                 # Measured times and memory differ from run to run: the trace keeps
                 # only what the seed determines, so the same seed gives the same bytes.
-                trace.end(t, {k: v for k, v in metrics.items() if k not in MEASURED})
+                # (An interrupted run says so on the end record itself, not in its metrics.)
+                determined = {
+                    k: v for k, v in metrics.items() if k not in MEASURED and k != "incomplete"
+                }
+                trace.end(t, determined, incomplete=interrupted)
                 trace.close()
         except BaseException:
             if trace is not None:
                 trace.abort()
             raise
-        return Outcome(metrics, violations, deadlock)
+        return Outcome(metrics, violations, deadlock, interrupted)
 
     def metrics(
         self, t: int, distance: float, reached: bool, violations: list[Violation], wall: float

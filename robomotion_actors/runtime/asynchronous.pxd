@@ -10,7 +10,8 @@ cdef class AsynchronousRuntime(Runtime):
     cdef public double lat_lo, lat_hi, now, last_event
     cdef public list _period, _next_ok, _heap
     cdef public bytearray _scheduled
-    cdef public object _lat, _now_turns, _seq
+    cdef public object _lat, _now_turns
+    cdef public long long _seq
 
     @cython.locals(mid=Py_ssize_t, when=cython.double, now=cython.double, scheduled=bytearray)
     cpdef wake(self, Module m)

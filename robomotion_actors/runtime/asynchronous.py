@@ -19,7 +19,6 @@ checked on the configuration at the end of each step.
 from __future__ import annotations
 
 import asyncio
-import itertools
 from collections import deque
 from heapq import heappop, heappush
 
@@ -53,7 +52,7 @@ class AsynchronousRuntime(Runtime):
         self._lat = stream(self.seed, "schedule/latency")
         self._heap: list[tuple] = []
         self._now_turns: deque[tuple[int, int]] = deque()  # (sequence, module) due at ``now``
-        self._seq = itertools.count()
+        self._seq = -1  # sequence number of the latest event scheduled (ties in time)
         self.now = 0.0
         self.last_event = 0.0  # the time of the latest event handled
 
@@ -70,14 +69,15 @@ class AsynchronousRuntime(Runtime):
         scheduled[mid] = 1
         when = self._next_ok[mid]
         now = self.now
+        self._seq += 1
         if when <= now and m.until <= now:
-            self._now_turns.append((next(self._seq), mid))
+            self._now_turns.append((self._seq, mid))
             return
         if when < now:
             when = now
         if when < m.until:
             when = float(m.until)
-        heappush(self._heap, (when, next(self._seq), TURN, mid))
+        heappush(self._heap, (when, self._seq, TURN, mid))
 
     def wake_later(self, m: Module) -> None:
         self.wake(m)
@@ -103,9 +103,10 @@ class AsynchronousRuntime(Runtime):
         self, src: int, stamp: int, dest: int, face_in: int, env: tuple, extra: int
     ) -> None:
         lat = self.lat_lo + (self.lat_hi - self.lat_lo) * self._lat.random()
+        self._seq += 1
         heappush(
             self._heap,
-            (self.now + lat + extra, next(self._seq), MESSAGE, src, stamp, dest, face_in, env),
+            (self.now + lat + extra, self._seq, MESSAGE, src, stamp, dest, face_in, env),
         )
 
     async def advance(self) -> list[Move]:

@@ -48,7 +48,7 @@ class Runtime:
         self.seed = seed
         self.authority = Authority(world, convex_transitions=convex_transitions)
         self.authority.on_move = self._on_move
-        self.authority.on_abort = lambda mid: self._notify(mid, ABORTED)
+        self.authority.on_abort = self._on_abort
         self.modules = [Module(i, r) for i, r in enumerate(roles)]
         self.faults = faults or Faults()
         self.policy = FaultPolicy(self.faults, seed) if self.faults.any else None
@@ -235,6 +235,15 @@ class Runtime:
         """``m`` loses its turns for ``steps`` steps (computation delay)."""
         raise NotImplementedError
 
+    def heal(self) -> None:
+        """The faults stop from now on: no more drops, duplicates, delays, mailbox
+        overflow, lost turns or slow moves.  What was already drawn (messages in
+        flight, pauses, moves under way) runs its course."""
+        self.faults = Faults()
+        self.policy = None
+        self._lossy = False
+        self._capacity = 0
+
     def switch_role(self, m: Module, role: Role) -> None:
         if m.ep is not None:
             m.ep.cancel_all()
@@ -266,6 +275,10 @@ class Runtime:
                 m.ep.cancel_all()
                 m.ep.forget()
         self.wake(m)
+
+    def _on_abort(self, mid: int) -> None:
+        """A delayed move was aborted on completion: tell the mover."""
+        self._notify(mid, ABORTED)
 
     def _on_move(self, move: Move) -> None:
         """A move was applied: tell the movers, and wake every module whose face

@@ -1,0 +1,284 @@
+"""The soak: seeded faulty runs, a safety phase then a liveness phase; its table,
+replay and shrinking."""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from cli.app import app
+from robomotion_actors.output.trace import read_trace, trace_hash
+from robomotion_actors.runs.builders import cube
+from robomotion_actors.runs.shrink import shrink, write_scenario
+from robomotion_actors.runs.sim import Simulation
+from robomotion_actors.runs.soak import (
+    DEADLOCK,
+    DETERMINED,
+    OK,
+    SLOW,
+    Case,
+    CaseResult,
+    draw_case,
+    run_case,
+    run_soak,
+)
+from robomotion_actors.transport import Faults
+
+SUITE_SEED = 7  # the seed of the committed 1,000-run soak (docs/soak/): these are its first runs
+runner = CliRunner()
+
+
+def rows_of(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def robomotion() -> list[str]:
+    """The console script as a user runs it (the same entry point)."""
+    script = Path(sys.executable).with_name("robomotion")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-c", "from cli.entry import main; main()"]
+
+
+def test_a_case_depends_only_on_the_soak_seed_and_its_index() -> None:
+    """Drawn twice, the same; another index or seed, another case."""
+    assert draw_case(7, 3) == draw_case(7, 3)
+    assert draw_case(7, 3) != draw_case(7, 4)
+    assert draw_case(7, 3) != draw_case(8, 3)
+
+
+def test_drawn_cases_keep_to_the_ranges_of_the_issue() -> None:
+    """Sizes 4 to 12 (most small), every model, drop up to 0.5, every kind of fault."""
+    cases = [draw_case(1, i) for i in range(400)]
+    assert {c.model for c in cases} == {"serial", "synchronous", "asynchronous"}
+    for c in cases:
+        a, b, h = c.sides
+        assert 4 <= a <= 12 and 2 <= b <= 12 and 2 <= h <= 12
+        assert a % 2 == b % 2 == h % 2 == 0
+        assert 0 <= c.drop <= 0.5 and 0 <= c.duplicate <= 0.3 and 0 <= c.skip_turn <= 0.3
+        assert 1 <= c.heal_at <= 30 * c.goal and c.bound > 0
+        assert c.controller == ()  # no controller yet: the hook draws nothing
+    small = sum(c.modules <= 216 for c in cases)  # no more than a cube of side 6
+    assert small > len(cases) / 2
+    assert any(max(c.sides) == 12 for c in cases)
+    for fault in ("drop", "duplicate", "delay_max", "mailbox_capacity", "skip_turn", "pause"):
+        assert any(getattr(c, fault) for c in cases), fault
+    assert any(c.move_delay_max > 1 for c in cases)
+    assert all(max(draw_case(1, i, max_side=6).sides) <= 6 for i in range(50))
+
+
+def test_faults_that_heal_let_a_run_reach_the_goal_that_total_loss_prevents() -> None:
+    """Every message lost: no move, a deadlock.  The same faults healed at step 5:
+    from step 6 the robot moves and reaches its goal."""
+    lost = Faults(drop=1.0)
+    sim = Simulation(cube(4), seed=3, goal=3, faults=lost, watchdog=50, max_steps=400)
+    stuck = asyncio.run(sim.run())
+    assert stuck.deadlock is not None and not stuck.metrics["reached"]
+    healed = Simulation(cube(4), seed=3, goal=3, faults=lost, heal_at=5, max_steps=400)
+    outcome = asyncio.run(healed.run())
+    assert outcome.metrics["reached"] and outcome.metrics["violations"] == 0
+    assert healed.runtime.policy is None
+
+
+def test_a_run_that_misses_its_liveness_bound_is_reported_with_its_lgroups() -> None:
+    """Not a crash, not a pass: ``too slow``, with the L-groups at the tunnel ends."""
+    case = Case(sides=(4, 4, 4), model="serial", seed=1, heal_at=1, bound=5)
+    result = run_case(case)
+    assert result.outcome == SLOW
+    assert result.row["steps"] == 6 and not result.row["reached"]
+    assert result.stuck is not None and result.stuck["lgroups"]
+    assert result.stuck["phase"] == "liveness"
+
+
+def test_a_soak_case_is_a_scenario_that_robomotion_run_replays_to_the_same_trace(
+    tmp_path: Path,
+) -> None:
+    """The soak's run and ``robomotion run`` on the case's scenario file: the same bytes."""
+    case = next(c for c in (draw_case(3, i, max_side=6) for i in range(50)) if c.drop)
+    run_case(case, trace_path=str(tmp_path / "soak.jsonl"))
+    path = write_scenario(case, tmp_path / "case.toml")
+    result = runner.invoke(app, ["run", str(path), "--json", "--trace", str(tmp_path / "r.jsonl")])
+    assert result.exit_code in (0, 1), result.output
+    assert trace_hash(tmp_path / "soak.jsonl") == trace_hash(tmp_path / "r.jsonl")
+    header = next(read_trace(tmp_path / "r.jsonl"))
+    assert header["scenario"]["run"]["heal_at"] == case.heal_at
+
+
+def test_rows_come_in_index_order_and_do_not_depend_on_the_number_of_jobs() -> None:
+    """One worker or two: the same rows (but for wall times), in the same order."""
+    one = run_soak(5, 5, jobs=1, max_side=4)
+    two = run_soak(5, 5, jobs=2, max_side=4)
+    assert list(one) == list(two) == list(range(5))
+    for a, b in zip(one.values(), two.values(), strict=True):
+        assert {k: a.row[k] for k in DETERMINED} == {k: b.row[k] for k in DETERMINED}
+
+
+@pytest.mark.slow
+def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Path) -> None:
+    """The first 30 runs of the committed soak, in worker processes, as a user runs
+    it: all reach their goal, and the table lists every run with its command."""
+    out = tmp_path / "soak"
+    done = subprocess.run(
+        [*robomotion(), "soak", "--runs", "30", "--seed", str(SUITE_SEED), "--out", str(out),
+         "--jobs", "2", "--json"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr + done.stdout
+    summary = json.loads(done.stdout.splitlines()[-1])
+    assert summary["finished"] == 30 and summary["complete"]
+    assert summary["outcomes"][OK] == 30 and summary["violations"] == 0
+    assert summary["deadlocks"] == 0
+    rows = rows_of(out / "results.csv")
+    assert [int(r["index"]) for r in rows] == list(range(30))
+    assert all(r["command"] == f"robomotion soak --seed 7 --replay {i}" for i, r in enumerate(rows))
+    assert {r["model"] for r in rows} == {"serial", "synchronous", "asynchronous"}
+    page = (out / "soak.md").read_text()
+    assert "robomotion soak --runs 30 --seed 7" in page and "None." in page
+    # A row's command replays it: the same determined figures.
+    replayed = runner.invoke(app, ["soak", "--seed", "7", "--replay", "4", "--json"])
+    assert replayed.exit_code == 0, replayed.output
+    again = json.loads(replayed.stdout.splitlines()[-1])
+    for key in ("steps", "moves_granted", "messages_dropped", "heal_at", "outcome"):
+        assert str(again[key]) == rows[4][key], key
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a real deadlock the soak found (roles/, reported to the lead): seed 7 run 111, "
+    "serial cube 6, stalls 48 steps after the faults heal",
+)
+def test_known_deadlock_of_soak_seed_7_run_111() -> None:
+    """Kept as a regression check: when the roles are fixed, this passes (and the
+    strict xfail fails, to be removed)."""
+    assert run_case(draw_case(7, 111)).outcome == OK
+
+
+def test_shrinking_keeps_the_smallest_case_that_fails_the_same_way() -> None:
+    """A failure that needs at least 32 modules and a drop above 0.1: the shrinker
+    ends at a 4x4x2 box with every other fault off, and the drop halved to 0.2."""
+    big = Case(
+        sides=(8, 6, 6), model="serial", seed=1, drop=0.4, duplicate=0.2, delay_max=3,
+        mailbox_capacity=2, skip_turn=0.1, pause=0.02, pause_max=4, move_delay_max=3,
+        heal_at=80,
+    )  # fmt: skip
+
+    def fake(c: Case) -> CaseResult:
+        fails = c.modules >= 32 and c.drop > 0.1
+        return CaseResult({}, DEADLOCK if fails else OK)
+
+    smallest, result, tries = shrink(big, fake(big), run=fake, attempts=200)
+    assert result.outcome == DEADLOCK
+    assert smallest.modules == 32 and smallest.sides[0] == 4
+    assert smallest.drop == 0.2
+    others = (smallest.duplicate, smallest.delay_max, smallest.skip_turn, smallest.pause)
+    assert others == (0, 0, 0, 0)
+    assert smallest.move_delay_max == 1 and smallest.heal_at == 1
+    assert tries < 200
+
+
+def test_shrinking_a_real_failure_prints_a_command_that_fails_again(tmp_path: Path) -> None:
+    """A real run that misses a tight bound: shrunk with real runs to a smaller robot
+    with no faults, written as a scenario that ``robomotion run`` fails on too."""
+    case = Case(sides=(6, 4, 4), model="synchronous", seed=2, drop=0.3, skip_turn=0.2,
+                heal_at=20, bound=10)  # fmt: skip
+    smallest, result, tries = shrink(case, run_case(case), attempts=25)
+    assert result.outcome == SLOW
+    assert smallest.modules < case.modules and smallest.drop == 0 and smallest.skip_turn == 0
+    path = write_scenario(smallest, tmp_path / "shrunk.toml")
+    again = runner.invoke(app, ["run", str(path), "--json"])
+    assert again.exit_code == 1
+    assert not json.loads(again.stdout.splitlines()[-1])["reached"]
+
+
+def test_a_soak_that_is_interrupted_keeps_its_finished_rows_and_stops_its_workers(
+    tmp_path: Path,
+) -> None:
+    """Ctrl-C (a real SIGINT to the command): the finished rows are written, marked
+    interrupted; exit 130; no worker process is left behind."""
+    out = tmp_path / "soak"
+    proc = subprocess.Popen(
+        [*robomotion(), "soak", "--runs", "200", "--seed", "3", "--out", str(out),
+         "--jobs", "2", "--max-side", "6"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "results.csv").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert (out / "results.csv").exists()
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "robomotion: interrupted (SIGINT)" in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert 0 < summary["finished"] < 200 and not summary["complete"]
+    rows = rows_of(out / "results.csv")
+    assert len(rows) == summary["finished"]
+    assert "interrupted:" in (out / "soak.md").read_text()
+    assert running_in_group(proc.pid) == []  # the workers went with the command
+
+
+def running_in_group(pgid: int) -> list[int]:
+    """Processes of the group still running (a zombie has ended: it only waits to be
+    reaped by init, the command's own children all were)."""
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--runs", "-1"], "--runs: must be an integer >= 0"),
+        (["--max-side", "5"], "--max-side: must be an even number from 4 to 12"),
+        (["--jobs", "0"], "--jobs: must be an integer >= 1"),
+        (["--trace", "x.jsonl"], "--trace: only with --replay"),
+        (["--replay", "1", "--shrink", "1"], "give one of them"),
+    ],
+)
+def test_bad_soak_options_are_one_line_usage_errors(args: list[str], message: str) -> None:
+    """Exit 2 and one ``robomotion: ...`` line."""
+    result = runner.invoke(app, ["soak", *args])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("robomotion: ") and message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_shrinking_a_run_that_passes_says_there_is_nothing_to_shrink(tmp_path: Path) -> None:
+    """No failure, no file: exit 0 and a sentence."""
+    result = runner.invoke(app, ["soak", "--seed", "7", "--shrink", "0", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "nothing to shrink" in result.stdout
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_replayed_case_is_the_same_as_a_changed_one_is_not() -> None:
+    """Replay determinism at the case level: the same row twice; a case with another
+    seed gives another run."""
+    case = draw_case(11, 2, max_side=4)
+    first, second = run_case(case).row, run_case(case).row
+    assert {k: first[k] for k in DETERMINED} == {k: second[k] for k in DETERMINED}
+    other = run_case(replace(case, seed=case.seed + 1)).row
+    assert (other["moves_granted"], other["steps"]) != (first["moves_granted"], first["steps"])
