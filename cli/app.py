@@ -2,6 +2,7 @@
 
 robomotion run [SCENARIO] [options]   one scenario, progress bar and summary table
 robomotion sweep [options]            the cube test over sizes x seeds x models: CSV and plots
+robomotion soak [options]             many seeded faulty runs: safety, then liveness
 robomotion trace verify PATH          replay a trace against SPEC 2 and SPEC 3
 robomotion trace render PATH          a picture of a trace at one step; an HTML 3D replay
 robomotion serve authority|host|router  the processes of a multi-host run over Zenoh
@@ -27,6 +28,7 @@ from . import control as control_cmd
 from . import render as render_cmd
 from . import run as run_cmd
 from . import serve as serve_cmd
+from . import soak as soak_cmd
 from . import sweep as sweep_cmd
 from . import trace as trace_cmd
 from .common import fail
@@ -67,6 +69,7 @@ app = typer.Typer(
 )
 app.command("run")(run_cmd.run)
 app.command("sweep")(sweep_cmd.sweep)
+app.command("soak")(soak_cmd.soak)
 trace_cmd.app.command("render")(render_cmd.render)
 app.add_typer(trace_cmd.app, name="trace")
 app.add_typer(serve_cmd.app, name="serve")

@@ -158,6 +158,44 @@ class TraceWriter:
         self._write(record)
         self._state = "end"
 
+    def position(self) -> tuple[int, int, str]:
+        """Where the trace stands: bytes written (flushed to the ``.part`` file), the
+        last step written, and the last record's kind; ``continued`` takes them."""
+        self._file.flush()
+        return self._file.buffer.tell(), self._last_t, self._state
+
+    @classmethod
+    def continued(
+        cls,
+        path: str | os.PathLike[str],
+        prefix: str | os.PathLike[str],
+        position: tuple[int, int, str],
+    ) -> TraceWriter:
+        """A writer that goes on from ``position`` of an earlier trace: the first
+        bytes of ``prefix`` (a trace, or a ``.part`` file) up to there, then what
+        is written next.  The prefix is copied, or cut in place when it is this
+        trace's own ``.part`` file."""
+        offset, last_t, state = position
+        self = cls.__new__(cls)
+        self.path = os.fspath(path)
+        self.part_path = self.path + ".part"
+        if os.path.exists(self.part_path) and os.path.samefile(prefix, self.part_path):
+            with open(self.part_path, "r+b") as f:
+                f.truncate(offset)
+        else:
+            with open(prefix, "rb") as src, open(self.part_path, "wb") as dst:
+                left = offset
+                while left > 0:
+                    chunk = src.read(min(left, 1 << 20))
+                    if not chunk:
+                        raise ValueError(f"{os.fspath(prefix)}: shorter than {offset} bytes")
+                    dst.write(chunk)
+                    left -= len(chunk)
+        self._file = open(self.part_path, "a", encoding="utf-8", newline="\n", buffering=1 << 20)
+        self._last_t = last_t
+        self._state = state
+        return self
+
     def close(self) -> None:
         """Flush the trace and move it into place under its final name."""
         if self.part_path is None:

@@ -72,6 +72,25 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
     return (y // 2, z // 2)
 
 
+class TunnelOf:
+    """``mid -> tunnel``: the tunnel a module is in now, read from the world's
+    positions (a class, not a closure, so that a checkpoint can pickle it)."""
+
+    __slots__ = ("pos",)
+
+    def __init__(self, pos: Sequence[int]) -> None:
+        self.pos = pos
+
+    def __call__(self, mid: int) -> tuple[int, int]:
+        return tunnel_of_cell(self.pos[mid])
+
+    def __getstate__(self):
+        return self.pos
+
+    def __setstate__(self, pos) -> None:
+        self.pos = pos
+
+
 class Controller:
     """Broadcasts requests to a runtime's modules and waits for every tunnel."""
 
