@@ -173,7 +173,7 @@ def _run(
     checkpoints = _checkpoints(s, checkpoint_every, checkpoint, trace_path)
     try:
         if transport is Transport.zenoh:
-            outcome = _over_zenoh(s, hosts, trace_path)
+            outcome = _over_zenoh(s, hosts, trace_path, stop)
         elif show_progress:
             with ProgressBar(s) as update:
                 sim = _simulation(s, ck, trace_path, update)
@@ -213,13 +213,21 @@ def _run(
         raise typer.Exit(FAILED)
 
 
-def _over_zenoh(s: Scenario, hosts: int, trace_path: Path | None) -> Any:
-    """The run over Zenoh, the authority and the hosts as local processes."""
+def _over_zenoh(s: Scenario, hosts: int, trace_path: Path | None, stop: StopOnSignal) -> Any:
+    """The run over Zenoh, the authority and the hosts as local processes; a Ctrl-C
+    or SIGTERM stops every one of them (no results are written)."""
     from robomotion_actors.services.launcher import zenoh_outcome
     from robomotion_actors.transport.zenoh import FabricError
 
     try:
-        return zenoh_outcome(s, hosts, trace_path=os.fspath(trace_path) if trace_path else None)
+        return zenoh_outcome(
+            s,
+            hosts,
+            trace_path=os.fspath(trace_path) if trace_path else None,
+            should_stop=stop.requested,
+        )
+    except KeyboardInterrupt:
+        fail("interrupted; no results written", stop.exit_code if stop.signum else 130)
     except FabricError as e:  # a process died, did not join, ...: one line, non-zero exit
         fail(str(e), FAILED)
 

@@ -22,7 +22,7 @@ from robomotion_actors.runs.checkpoint import (
     read_checkpoint,
     resume,
 )
-from robomotion_actors.runs.scenario import Scenario
+from robomotion_actors.runs.scenario import Scenario, load_scenario
 
 runner = CliRunner()
 FAULTY = {
@@ -95,7 +95,11 @@ def test_a_checkpoint_pickles_the_compiled_runtime_whole(tmp_path: Path) -> None
         return m.role.state(), m.moves, m.ticks, m.until, repr(m.ep)
 
     assert [seen(m) for m in rt.modules] == [seen(m) for m in sim.runtime.modules]
-    assert rt.policy._msg.getstate() == sim.runtime.policy._msg.getstate()
+    streams = rt.policy.STREAMS
+    assert [[rt.policy.counter(k, m.id) for k in streams] for m in rt.modules] == [
+        [sim.runtime.policy.counter(k, m.id) for k in streams] for m in sim.runtime.modules
+    ]
+    assert any(rt.policy.counter("messages", m.id) for m in rt.modules)
 
 
 def test_a_killed_run_resumes_from_its_part_file_to_the_same_trace(tmp_path: Path) -> None:
@@ -193,3 +197,30 @@ def test_checkpoint_options_are_checked_before_the_run(tmp_path: Path) -> None:
     """A bad interval, or a path without an interval: usage errors."""
     assert "--checkpoint-every: must be an integer >= 1" in refusal("--checkpoint-every", "0")
     assert "give --checkpoint-every" in refusal("--checkpoint", str(tmp_path / "c"))
+
+
+def test_a_steered_run_with_a_binary_trace_resumes_to_the_same_trace(tmp_path: Path) -> None:
+    """The controller (its queue of requests, what each tunnel acknowledged) and the
+    binary trace's encoder are part of the checkpoint: a reversed run with a ``.rmt``
+    trace, stopped after its first reversal and before its second, resumes to the
+    bytes of the run never stopped."""
+    path = tmp_path / "reverse.toml"
+    path.write_text(
+        (Path(__file__).resolve().parent.parent / "configs" / "reverse.toml").read_text()
+        + "\n[faults]\ndrop = 0.1\n"
+    )
+    s = load_scenario(path)
+    whole = tmp_path / "whole.rmt"
+    expected = asyncio.run(s.to_simulation(trace_path=whole).run())
+    assert expected.metrics["reached"] and len(expected.metrics["control"]) == 2
+
+    stopped = tmp_path / "stopped.rmt"
+    ck_path = tmp_path / "run.checkpoint"
+    sim = s.to_simulation(trace_path=stopped)
+    sim.checkpoints = Checkpoints(ck_path, 15, s)
+    first = asyncio.run(sim.run(should_stop=stop_at(35, sim)))
+    assert first.interrupted
+    again = resume(read_checkpoint(ck_path), s)
+    outcome = asyncio.run(again.run())
+    assert stopped.read_bytes() == whole.read_bytes()
+    assert outcome.metrics["control"] == expected.metrics["control"]

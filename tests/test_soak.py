@@ -154,14 +154,10 @@ def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Pa
         assert str(again[key]) == rows[4][key], key
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a real deadlock the soak found (roles/, reported to the lead): seed 7 run 111, "
-    "serial cube 6, stalls 48 steps after the faults heal",
-)
-def test_known_deadlock_of_soak_seed_7_run_111() -> None:
-    """Kept as a regression check: when the roles are fixed, this passes (and the
-    strict xfail fails, to be removed)."""
+def test_soak_seed_7_run_111_reaches_its_goal() -> None:
+    """Run 111 of seed 7 (a serial cube of 6) deadlocked 48 steps after the faults
+    healed, before front assembly became bottom-up (Algorithm 5) and the fault draws
+    were keyed per module; kept as a check of the case the soak draws there now."""
     assert run_case(draw_case(7, 111)).outcome == OK
 
 

@@ -21,9 +21,10 @@ class ScenarioUnreadable(ValueError):
 
 @dataclass(frozen=True)
 class Expectations:
-    """The measure of one run: goal ``D`` in units along ``+x``, over ``n`` modules."""
+    """The measure of one run: goal ``D`` in units along ``+x``, over ``n`` modules
+    (``None``: a run with no goal, which runs to its step limit and never reaches one)."""
 
-    goal: int
+    goal: int | None
     n: int
     algorithm: str = "robomotion"
     monitor_every: int = 1
@@ -43,6 +44,8 @@ class Expectations:
 
     def reached(self, sum_x: int, start_sum_x: int) -> bool:
         """Whether the distance travelled is at least the goal."""
+        if self.goal is None:
+            return False
         return self.progress(sum_x, start_sum_x) >= self.goal * self.n
 
 
@@ -57,8 +60,8 @@ def expectations(scenario: Mapping[str, Any], n: int) -> Expectations:
     if not isinstance(run, Mapping):
         raise ScenarioUnreadable('the header\'s scenario has no "run" table')
     goal = run.get("goal")
-    if not _int(goal) or goal < 1:
-        raise ScenarioUnreadable(f"the header's scenario has no goal (run.goal = {goal!r})")
+    if goal is not None and (not _int(goal) or goal < 1):
+        raise ScenarioUnreadable(f"the header's scenario has no valid goal (run.goal = {goal!r})")
     every = run.get("monitor_every", 1)
     if not _int(every) or every < 0:
         raise ScenarioUnreadable(f"run.monitor_every must be an integer >= 0, got {every!r}")

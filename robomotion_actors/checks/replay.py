@@ -407,7 +407,7 @@ def _recomputed(
         "steps": t,
         "distance": progress / n,
         "reached": reached_at is not None,
-        "steps_per_unit": t / expect.goal,
+        "steps_per_unit": t / expect.goal if expect.goal else None,
         "sam": actuations / (t * n) if t and n else 0.0,
         "actuations": actuations,
         "moves_granted": sum(by_kind.values()),

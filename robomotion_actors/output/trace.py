@@ -161,8 +161,16 @@ class TraceWriter:
     def position(self) -> tuple[int, int, str]:
         """Where the trace stands: bytes written (flushed to the ``.part`` file), the
         last step written, and the last record's kind; ``continued`` takes them."""
+        if self.part_path is None:
+            raise ValueError("a trace written to standard output cannot be continued")
         self._file.flush()
-        return self._file.buffer.tell(), self._last_t, self._state
+        raw = self._file if self._binary is not None else self._file.buffer
+        return raw.tell(), self._last_t, self._state
+
+    def encoder(self) -> BinaryEncoder | None:
+        """The binary form's encoder (it carries state from record to record), which
+        ``continued`` needs to go on with a binary trace; ``None`` for JSON Lines."""
+        return self._binary
 
     @classmethod
     def continued(
@@ -170,12 +178,16 @@ class TraceWriter:
         path: str | os.PathLike[str],
         prefix: str | os.PathLike[str],
         position: tuple[int, int, str],
+        encoder: BinaryEncoder | None = None,
     ) -> TraceWriter:
         """A writer that goes on from ``position`` of an earlier trace: the first
         bytes of ``prefix`` (a trace, or a ``.part`` file) up to there, then what
         is written next.  The prefix is copied, or cut in place when it is this
-        trace's own ``.part`` file."""
+        trace's own ``.part`` file.  A binary trace needs the ``encoder`` it was being
+        written with (as saved at ``position``)."""
         offset, last_t, state = position
+        if is_binary_path(path) and encoder is None:
+            raise ValueError(f"{os.fspath(path)}: a binary trace is continued with its encoder")
         self = cls.__new__(cls)
         self.path = os.fspath(path)
         self.part_path = self.path + ".part"
@@ -191,7 +203,14 @@ class TraceWriter:
                         raise ValueError(f"{os.fspath(prefix)}: shorter than {offset} bytes")
                     dst.write(chunk)
                     left -= len(chunk)
-        self._file = open(self.part_path, "a", encoding="utf-8", newline="\n", buffering=1 << 20)
+        if is_binary_path(path):
+            self._binary = encoder
+            self._file = open(self.part_path, "ab", buffering=1 << 20)
+        else:
+            self._binary = None
+            self._file = open(
+                self.part_path, "a", encoding="utf-8", newline="\n", buffering=1 << 20
+            )
         self._last_t = last_t
         self._state = state
         return self

@@ -221,10 +221,13 @@ def resume(
         )
     target = trace_path if trace_path is not None else (saved["path"] if saved else None)
     prefix = _trace_prefix(ck, saved) if saved is not None else None
-    sim = scenario.to_simulation(trace_path=target, progress=progress, restore=ck.state())
+    restore = ck.state()
+    sim = scenario.to_simulation(trace_path=target, progress=progress, restore=restore)
     if saved is not None and target is not None and prefix is not None:
         position = (saved["offset"], saved["last_t"], saved["state"])
-        sim.trace = TraceWriter.continued(target, prefix, position)
+        sim.trace = TraceWriter.continued(
+            target, prefix, position, encoder=restore.get("trace_encoder")
+        )
     sim.state.wall = float(ck.header.get("wall_seconds", 0.0))
     return sim
 

@@ -159,6 +159,8 @@ class Simulation:
             "skew": self.skew,
             "controller": self.controller,
             "control": self.control,
+            # the binary trace's encoder carries state from record to record
+            "trace_encoder": self.trace.encoder() if self.trace is not None else None,
         }
 
     async def run(self, should_stop: Callable[[], bool] | None = None) -> Outcome:

@@ -198,7 +198,7 @@ class Runtime:
         modules = self.modules
         arrived = 0
         for mid in targets:
-            if policy is not None and not policy.controller_delivers():
+            if policy is not None and not policy.controller_delivers(mid):
                 self.controller_dropped += 1
                 continue
             m = modules[mid]

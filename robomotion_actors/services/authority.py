@@ -183,6 +183,8 @@ class FabricRuntime:
             "moves_denied": sum(a.denied.values()),
             "moves_aborted": a.aborted,
             "turns": total["turns"],
+            "controller_delivered": total["controller_delivered"],
+            "controller_dropped": total["controller_dropped"],
         }
 
     def stop(self) -> dict[str, Any]:

@@ -108,10 +108,13 @@ def run_local(
     trace_path: str | None = None,
     python: str = sys.executable,
     on_start: Any = None,
+    should_stop: Any = None,
 ) -> dict[str, Any]:
     """Run ``scenario`` over Zenoh with the authority and ``n_hosts`` hosts as local
     processes; the authority's result document.  :class:`FabricError` (one line
-    naming the process) if any of them fails; nothing is left running."""
+    naming the process) if any of them fails; ``KeyboardInterrupt`` once
+    ``should_stop()`` answers yes (a Ctrl-C recorded by the caller); nothing is
+    left running, on every path."""
     if n_hosts < 1:
         raise FabricError(f"--hosts must be at least 1, got {n_hosts}")
     z = scenario.zenoh
@@ -153,7 +156,7 @@ def run_local(
                 procs.start(f"h{i + 1}", h, env)
             if on_start is not None:
                 on_start(procs)
-            _watch(procs, n_hosts)
+            _watch(procs, n_hosts, should_stop)
             try:
                 return json.loads(result.read_text())
             except (OSError, ValueError) as e:
@@ -168,9 +171,12 @@ def _name(who: str, n_hosts: int, p: subprocess.Popen) -> str:
     return f"host {who[1:]}/{n_hosts} (pid {p.pid})"
 
 
-def _watch(procs: Processes, n_hosts: int) -> None:
-    """Until every process has exited; :class:`FabricError` at the first failure."""
+def _watch(procs: Processes, n_hosts: int, should_stop: Any = None) -> None:
+    """Until every process has exited; :class:`FabricError` at the first failure,
+    ``KeyboardInterrupt`` when ``should_stop()`` says so."""
     while True:
+        if should_stop is not None and should_stop():
+            raise KeyboardInterrupt
         codes = {n: p.poll() for n, p in procs.procs.items()}
         failed = [
             n
@@ -195,7 +201,9 @@ def _watch(procs: Processes, n_hosts: int) -> None:
         time.sleep(0.01)
 
 
-def zenoh_outcome(scenario: Scenario, n_hosts: int, *, trace_path: str | None = None):
+def zenoh_outcome(
+    scenario: Scenario, n_hosts: int, *, trace_path: str | None = None, should_stop: Any = None
+):
     """:func:`run_local`, as the in-process run's ``Outcome`` (plus ``fabric``: the
     figures of the fabric itself)."""
     from ..checks.monitors import Violation
@@ -206,7 +214,7 @@ def zenoh_outcome(scenario: Scenario, n_hosts: int, *, trace_path: str | None = 
             f"run.model (--model): --transport zenoh runs the synchronous model (the "
             f"in-process trace exactly) or wallclock, not {scenario.run.model}"
         )
-    doc = run_local(scenario, n_hosts, trace_path=trace_path)
+    doc = run_local(scenario, n_hosts, trace_path=trace_path, should_stop=should_stop)
     outcome = Outcome(
         doc["metrics"],
         [Violation(v[0], v[1], tuple(v[2]), v[3]) for v in doc["violations"]],

@@ -31,6 +31,8 @@ MESSAGE_COUNTERS = (
     "messages_stale",
     "mailbox_overflow",
     "turns",
+    "controller_delivered",
+    "controller_dropped",
 )
 
 

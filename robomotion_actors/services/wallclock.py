@@ -329,11 +329,13 @@ class WallFabricRuntime(FabricRuntime):
                 total[k] += int(counts.get(k, 0))
         a = self.authority
         return {
-            **{k: total[k] for k in MESSAGE_COUNTERS if k != "turns"},
+            **{k: total[k] for k in MESSAGE_COUNTERS[: MESSAGE_COUNTERS.index("turns")]},
             "moves_granted": a.granted,
             "moves_denied": sum(a.denied.values()),
             "moves_aborted": a.aborted,
             "turns": total["turns"],
+            "controller_delivered": total["controller_delivered"],
+            "controller_dropped": total["controller_dropped"],
         }
 
     def _gather_final(self) -> dict[str, Any]:
