@@ -8,6 +8,7 @@ killing any it finds (and failing) so that nothing outlives the test.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -503,3 +504,104 @@ def test_the_zenoh_benchmark_reports_throughput_and_latency_and_stops_its_peer()
     lat = result["round_latency_ms"]
     assert 0 < lat["median"] <= lat["p99"] and lat["rounds"] == 20
     assert_nothing_left("robomotion_actors.services.bench", wait=5)
+
+
+# -- across addresses: network namespaces (root only) ------------------------------------------
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=10)
+
+
+@functools.cache
+def _netns_usable() -> str | None:
+    """Why the namespace test cannot run here, or None if it can."""
+    if os.geteuid() != 0:
+        return "needs root (ip netns)"
+    probe = "rmprobe" + secrets.token_hex(3)
+    try:
+        _ip("netns", "add", probe)
+    except (OSError, subprocess.SubprocessError) as e:
+        return f"ip netns is not available here: {e}"
+    try:
+        _ip("netns", "delete", probe)
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return None
+
+
+class Namespaces:
+    """Namespaces ``a`` (the authority), ``h1``, ``h2`` on a bridge in a fourth one,
+    at 10.211.7.1, .2 and .3; all removed on exit, even on failure."""
+
+    def __init__(self) -> None:
+        tag = secrets.token_hex(3)
+        self.sw = f"rm{tag}sw"
+        self.ns = {n: f"rm{tag}{n}" for n in ("a", "h1", "h2")}
+        self.addr = {"a": "10.211.7.1", "h1": "10.211.7.2", "h2": "10.211.7.3"}
+        self.made: list[str] = []
+
+    def __enter__(self) -> Namespaces:
+        try:
+            for ns in (self.sw, *self.ns.values()):
+                _ip("netns", "add", ns)
+                self.made.append(ns)
+            _ip("-n", self.sw, "link", "add", "br0", "type", "bridge")
+            _ip("-n", self.sw, "link", "set", "br0", "up")
+            for i, (n, ns) in enumerate(self.ns.items()):
+                inner, outer = f"v{i}", f"p{i}"
+                _ip("-n", ns, "link", "add", inner, "type", "veth", "peer", "name", outer,
+                    "netns", self.sw)  # fmt: skip
+                _ip("-n", self.sw, "link", "set", outer, "master", "br0", "up")
+                _ip("-n", ns, "addr", "add", f"{self.addr[n]}/24", "dev", inner)
+                _ip("-n", ns, "link", "set", inner, "up")
+                _ip("-n", ns, "link", "set", "lo", "up")
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for ns in reversed(self.made):  # deleting a namespace removes its links
+            subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=10)
+        self.made = []
+
+    def left(self) -> list[str]:
+        out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, timeout=10)
+        mine = (self.sw, *self.ns.values())
+        return [line.split()[0] for line in out.stdout.splitlines() if line.split()[0] in mine]
+
+
+@pytest.mark.skipif(_netns_usable() is not None, reason=str(_netns_usable()))
+def test_hosts_in_network_namespaces_of_their_own_give_the_in_process_trace(
+    tmp_path, in_process_trace
+):
+    """The authority and 2 hosts, each in a namespace of its own with a distinct
+    address on a private bridge: the run works across addresses, not only on one
+    loopback, with the in-process trace; the namespaces are removed afterwards."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id)
+    env = {**os.environ, KEY_ENV: secrets.token_hex(32)}
+    nss = Namespaces()
+    with nss:
+        ep = f"tcp/{nss.addr['a']}:7447"
+        common = ["--run-id", run_id, "--join-timeout", "20"]
+        procs = {
+            "authority": subprocess.Popen(
+                ["ip", "netns", "exec", nss.ns["a"], *CLI, "serve", "authority", str(s),
+                 "--hosts", "2", "--listen", ep, "--trace", str(tmp_path / "t.jsonl"),
+                 "--result", str(tmp_path / "r.json"), *common],
+                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )
+        }  # fmt: skip
+        for i in (1, 2):
+            n = f"h{i}"
+            procs[n] = subprocess.Popen(
+                ["ip", "netns", "exec", nss.ns[n], *CLI, "serve", "host", "--shard", f"{i}/2",
+                 "--connect", ep, "--listen", f"tcp/{nss.addr[n]}:0", *common],
+                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+        done = reap(procs, run_id)
+    assert nss.left() == []
+    assert all(code == 0 for code, _ in done.values()), done
+    assert trace_hash(tmp_path / "t.jsonl") == in_process_trace
