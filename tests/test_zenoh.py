@@ -605,3 +605,22 @@ def test_hosts_in_network_namespaces_of_their_own_give_the_in_process_trace(
     assert nss.left() == []
     assert all(code == 0 for code, _ in done.values()), done
     assert trace_hash(tmp_path / "t.jsonl") == in_process_trace
+
+
+def test_serve_rejects_bad_input_in_one_line(tmp_path):
+    """A bad --shard, a missing run id or a missing key: one `robomotion:` line and a
+    non-zero exit, before any session is opened."""
+    env = {k: v for k, v in os.environ.items() if k != KEY_ENV}
+    s = scenario_file(tmp_path, "x1")
+    cases = [
+        (["serve", "host", "--shard", "3/2", "--run-id", "r"], "--shard"),
+        (["serve", "host", "--shard", "1/2"], "run id"),
+        (["serve", "authority", str(s), "--run-id", "r"], KEY_ENV),
+    ]
+    for args, word in cases:
+        r = subprocess.run(
+            [*CLI, *args], capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT, env=env
+        )
+        lines = [x for x in r.stderr.splitlines() if x.strip()]
+        assert r.returncode != 0 and len(lines) == 1, r.stderr
+        assert lines[0].startswith("robomotion: ") and word in lines[0]
