@@ -38,7 +38,7 @@ def test_an_l_main_acts_on_the_expected_reversal_and_passes_it_on():
     assert main.on_question(ctx, NX, o.REVERSE_DIRECTION, (1,)) == ()
     assert main.fwd == NX and main.rev == 1
     assert asks_of(ctx, o.REVERSE_DIRECTION) == [PX]
-    assert (PZ, o.INIT_LCHILD, (o.LCHILD1, o.MIDDLE, NX, PY, PZ)) in ctx.asked
+    assert (PZ, o.INIT_LCHILD, (o.LCHILD1, o.MIDDLE, NX, PY, PZ, 1)) in ctx.asked
 
 
 def test_an_l_main_acts_on_each_reversal_once():

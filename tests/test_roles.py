@@ -287,8 +287,8 @@ def test_an_l_main_initialises_both_children_when_it_starts_uninitialised():
     main = LMain(*FRAME, o.ALT_FRONT, o.initial_flags(0))
     ctx = FakeContext()
     main.on_start(ctx)
-    assert (PZ, o.INIT_LCHILD, (o.LCHILD1, o.ALT_FRONT, *FRAME)) in ctx.asked
-    assert (PY, o.INIT_LCHILD, (o.LCHILD2, o.ALT_FRONT, *FRAME)) in ctx.asked
+    assert (PZ, o.INIT_LCHILD, (o.LCHILD1, o.ALT_FRONT, *FRAME, 0)) in ctx.asked
+    assert (PY, o.INIT_LCHILD, (o.LCHILD2, o.ALT_FRONT, *FRAME, 0)) in ctx.asked
 
 
 def test_a_middle_l_main_does_nothing_on_its_own():
@@ -389,12 +389,12 @@ def test_a_modules_state_has_the_same_bound_in_a_cube_of_4_and_of_10():
     # An L-child relaying between L-groups on every side (none in a cube of 4 has them all)
     # may hold their one-way hints beside the questions: two letters more at most.
     assert large["mail"] <= max(small["mail"], 1) + 2
-    assert large["state"] <= 9  # the L-main: frame, status, flags, acks, phase, dirty, reversals
+    assert large["state"] <= 10  # an L-child: status, frame, answers, dirty, relaying, reversals
     assert large["asking"] <= 6 and large["answered"] <= 12
 
 
 def test_an_l_childs_state_is_its_whole_state():
     """``state()`` is the role's whole state: an L-child's status and frame are in it."""
     child = LChild1(o.BACKEND, *FRAME)
-    assert len(child.state()) == 8  # status, frame, path answer, dirty, two relayed answers
+    assert len(child.state()) == 10  # status, frame, path answer, dirty, relaying, count
     assert o.BACKEND in child.state()

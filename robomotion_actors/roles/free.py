@@ -14,28 +14,37 @@ from . import orders as o
 
 
 class Free(Role):
-    __slots__ = ("order", "fwd", "side", "up", "face")
+    __slots__ = ("order", "fwd", "side", "up", "face", "rev")
     name = "free"
 
     def __init__(
-        self, order: int = o.NONE, fwd: int = 0, side: int = 2, up: int = 4, face: int = 0
+        self,
+        order: int = o.NONE,
+        fwd: int = 0,
+        side: int = 2,
+        up: int = 4,
+        face: int = 0,
+        rev: int = 0,
     ) -> None:
         self.order = order
         self.fwd = fwd
         self.side = side
         self.up = up
         self.face = face
+        self.rev = rev  # the count of reversals of whoever gave the order
 
     # -- messages -----------------------------------------------------------------------
     def on_question(self, ctx, face, kind, body):
         if kind == o.MOVE_DIRECTION:
+            if body[5] < self.rev:
+                return ()  # given before a reversal this module has heard of: too late
             if self.order == o.PUSH_ME and body[0] == o.AHEAD and face == OPPOSITE[self.fwd]:
                 # The path module behind clears the way of stragglers; this one is
                 # the path module of a true-frontend itself, and stays.
                 return ()
             if self.order == o.PUSH_ME and body[0] != o.PUSH_ME:
                 ctx.cancel(OPPOSITE[self.fwd], o.PUSH_REQUEST)
-            self.order, self.fwd, self.side, self.up, self.face = body
+            self.order, self.fwd, self.side, self.up, self.face, self.rev = body
             if self.order == o.PUSH_ME:
                 self._clear_ahead(ctx)
             ctx.watch(self.watched())
@@ -66,6 +75,8 @@ class Free(Role):
             return (0 if ctx.touching(OPPOSITE[body[0]]) else 1,)
         if kind == o.DIS_READY:
             return (body[0],)  # no L-group here: nothing to wait for
+        if kind == o.READY_TO_DIS:
+            return (o.NOT_A_CHILD,)  # asked as an L-child it no longer is
         if kind == o.REVERSE_DIRECTION:
             return ()  # not an L-main: nothing to reverse
         return None
@@ -148,7 +159,8 @@ class Free(Role):
         L-child (paper, Propositions 8 and 17)."""
         fwd = self.fwd
         if ctx.touching(fwd):
-            ctx.ask(fwd, o.MOVE_DIRECTION, o.order(o.AHEAD, fwd, self.side, self.up))
+            body = o.order(o.AHEAD, fwd, self.side, self.up, 0, self.rev)
+            ctx.ask(fwd, o.MOVE_DIRECTION, body)
         else:
             ctx.cancel(fwd, o.MOVE_DIRECTION)
 

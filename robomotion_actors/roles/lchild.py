@@ -12,16 +12,19 @@ one.  L-child-1 also gives the orders to the free module in the path space.
 from __future__ import annotations
 
 from ..physics.lattice import OPPOSITE
-from ..runtime.actor import Role
+from ..runtime.actor import MOVED, PULLED, PUSHED, Role
 from . import orders as o
 
 
 class LChild(Role):
-    __slots__ = ("status", "fwd", "side", "up", "p_clear", "dirty", "dis_yes", "asm_yes")
+    __slots__ = (
+        "status", "fwd", "side", "up", "p_clear", "dirty", "dis_yes", "asm_yes", "relaying", "rev",
+    )  # fmt: skip
     name = "lchild"
     child = 0
 
-    def __init__(self, status: int, fwd: int, side: int, up: int) -> None:
+    def __init__(self, status: int, fwd: int, side: int, up: int, rev: int = 0) -> None:
+        self.rev = rev  # the L-group's count of reversals (stamped on the orders given)
         self.status = status
         self.fwd = fwd
         self.side = side
@@ -30,6 +33,7 @@ class LChild(Role):
         self.dirty = True  # the status changed: give every order again
         self.dis_yes = -1  # the count of reversals of the last DIS-READY answer passed on
         self.asm_yes = -1  # the same for ASM-READY
+        self.relaying = 0  # counts of reversals of the questions being relayed (see _relay)
 
     # Faces, in the L-group's frame (subclasses fix them).
     def to_main(self) -> int: ...
@@ -53,8 +57,9 @@ class LChild(Role):
     # -- messages -----------------------------------------------------------------------
     def on_question(self, ctx, face, kind, body):
         if kind == o.INIT_LCHILD and face == self.to_main():
-            _, status, fwd, side, up = body
-            if status != self.status or fwd != self.fwd:
+            _, status, fwd, side, up, rev = body
+            if status != self.status or fwd != self.fwd or rev != self.rev:
+                self.rev = rev
                 if fwd != self.fwd:  # reversed: what is being relayed was meant for before
                     ctx.cancel(self.outward(), o.DIS_READY)
                     ctx.cancel(self.to_main(), o.ASM_READY)
@@ -71,8 +76,7 @@ class LChild(Role):
             outer = self.outward()
             if self.dis_yes == rev or not ctx.touching(outer):
                 return (rev,)
-            if not ctx.asking(outer, o.DIS_READY):
-                ctx.ask(outer, o.DIS_READY, body)
+            self._relay(ctx, outer, o.DIS_READY, rev, 0)
             return None
         if kind == o.ASM_READY:
             # The L-group beyond asks whether this column is complete.
@@ -81,9 +85,7 @@ class LChild(Role):
             rev = body[0]
             if self.asm_yes == rev:
                 return (rev,)
-            inner = self.to_main()
-            if not ctx.asking(inner, o.ASM_READY):
-                ctx.ask(inner, o.ASM_READY, body)
+            self._relay(ctx, self.to_main(), o.ASM_READY, rev, 16)
             return None
         if kind == o.REVERSE_DIRECTION:
             return ()  # not an L-main: nothing to reverse
@@ -91,7 +93,7 @@ class LChild(Role):
             # The L-child behind, taken apart, asks for its way into the tunnel.
             return self.behind_order() if self.is_back() else None
         if kind == o.READY_TO_DIS and face == self.to_main():
-            return self.ready_to_dis(ctx)
+            return self.ready_to_dis(ctx, not body or body[0] == 1)
         if kind == o.MOVE_DIRECTION:
             if face == self.fwd:
                 # A backend L-group ahead frees this module: only once this
@@ -105,6 +107,14 @@ class LChild(Role):
             return ()  # an order meant for a free module that this one no longer is
         return None
 
+    def _relay(self, ctx, face: int, kind: int, rev: int, shift: int) -> None:
+        """Pass a question on (once: its asker repeats it), again if it comes with another
+        count of reversals than the one being passed on (the other one means nothing now)."""
+        asked = self.relaying >> shift & 0xFFFF
+        if not ctx.asking(face, kind) or asked != (rev & 0xFFFF):
+            ctx.ask(face, kind, (rev,))
+            self.relaying = self.relaying & ~(0xFFFF << shift) | (rev & 0xFFFF) << shift
+
     def on_tell(self, ctx, face, kind, body):
         """Hints between L-groups, passed on at once: DIS-READY from outside in,
         ASM-READY from the L-main out (the questions remain the rule)."""
@@ -114,6 +124,15 @@ class LChild(Role):
         elif kind == o.ASM_READY and face == self.to_main():
             self.asm_yes = body[0]
             ctx.tell(self.outward(), kind, body)
+
+    def on_moved(self, ctx, how):
+        """Pulled (or pushed) out of its place by a free module that took it for one of
+        its own (after a reversal, stragglers meet L-groups where none stood): it is not
+        in its L-group any more, and becomes free where it now is."""
+        if how == MOVED or how == PUSHED or how == PULLED:
+            from .free import Free
+
+            ctx.become(Free(rev=self.rev))
 
     def on_reply(self, ctx, face, kind, body):
         if kind == o.BACK_CLEAR:
@@ -130,7 +149,7 @@ class LChild(Role):
     def is_back(self) -> bool:
         return self.status == o.BACKEND or self.status == o.BACKEND_CLEAR
 
-    def ready_to_dis(self, ctx) -> tuple | None:
+    def ready_to_dis(self, ctx, final: bool = True) -> tuple | None:
         return (0 if ctx.touching(OPPOSITE[self.fwd]) else 1,)
 
     # -- directing free modules -----------------------------------------------------------
@@ -200,11 +219,11 @@ class LChild1(LChild):
 
     def behind_order(self) -> tuple:
         # Behind L-child-1: go behind the path space, then into the tunnel.
-        return o.order(o.GOTO_ENTER, self.fwd, self.side, self.up, self.side)
+        return o.order(o.GOTO_ENTER, self.fwd, self.side, self.up, self.side, self.rev)
 
     def ahead_order(self) -> tuple:
         # Ahead of L-child-1: go ahead of the L-main (down).
-        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.up])
+        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.up], self.rev)
 
     def watched(self) -> int:
         mask = LChild.watched(self)
@@ -224,7 +243,7 @@ class LChild1(LChild):
             code = o.FORWARD_PULL
         else:  # an alt-frontend moves no free module
             code = o.NONE
-        body = o.order(code, self.fwd, self.side, self.up) if code != o.NONE else None
+        body = o.order(code, self.fwd, self.side, self.up, 0, self.rev) if code else None
         direct(ctx, self.side, body, dirty)
 
     def acknowledge(self, ctx) -> tuple | None:
@@ -234,7 +253,7 @@ class LChild1(LChild):
             return None
         return ()
 
-    def ready_to_dis(self, ctx) -> tuple | None:
+    def ready_to_dis(self, ctx, final: bool = True) -> tuple | None:
         """Clear behind this module, and behind the path space (checked last,
         through the module in the path space).  With nobody in the path space
         (after a reversal: the tunnel's free modules may all be at its other
@@ -254,7 +273,7 @@ class LChild1(LChild):
                 ctx.ask(path, o.BACK_CLEAR, (self.fwd,))
             return None
         answer, self.p_clear = self.p_clear, -1
-        if answer and self.status == o.BACKEND:
+        if answer and final and self.status == o.BACKEND:
             # Clear behind stays clear (paper, Proposition 4): the path module may
             # go forward now, long before the L-group breaks up.
             self.status = o.BACKEND_CLEAR
@@ -282,15 +301,15 @@ class LChild2(LChild):
 
     def behind_order(self) -> tuple:
         # Behind L-child-2: go behind the L-main.
-        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.side])
+        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.side], self.rev)
 
     def ahead_order(self) -> tuple:
         # Ahead of L-child-2: go ahead of the L-main.
-        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.side])
+        return o.order(o.GOTO, self.fwd, self.side, self.up, OPPOSITE[self.side], self.rev)
 
 
 def make_lchild(body: tuple) -> LChild:
     """The L-child an INIT-LCHILD body describes."""
-    child, status, fwd, side, up = body
+    child, status, fwd, side, up, rev = body
     cls = LChild1 if child == o.LCHILD1 else LChild2
-    return cls(status, fwd, side, up)
+    return cls(status, fwd, side, up, rev)

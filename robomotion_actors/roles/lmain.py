@@ -33,7 +33,7 @@ direction says means nothing to one of the new.
 from __future__ import annotations
 
 from ..physics.lattice import OPPOSITE
-from ..runtime.actor import Role
+from ..runtime.actor import MOVED, PULLED, PUSHED, Role
 from . import orders as o
 from .lchild import direct
 
@@ -86,7 +86,7 @@ class LMain(Role):
         """INIT-LCHILD to both places; with ``present_only``, a place with nobody
         in it counts as answered (an L-group taken apart before it was complete)."""
         self.acks = 0
-        frame = (self.status, self.fwd, self.side, self.up)
+        frame = (self.status, self.fwd, self.side, self.up, self.rev)
         for face, child, ack in ((self.up, o.LCHILD1, V_ACK), (self.side, o.LCHILD2, H_ACK)):
             if present_only and not ctx.touching(face):
                 self.acks |= ack
@@ -195,6 +195,14 @@ class LMain(Role):
             self.flags |= o.DIS_UP if face == self.up else o.DIS_SIDE
         elif kind == o.ASM_READY:
             self.flags |= o.ASM_BELOW if face == OPPOSITE[self.up] else o.ASM_LEFT
+        elif kind == o.READY_TO_DIS and body[0] == o.NOT_A_CHILD and self._is_back():
+            # The L-child there went free (a reversal came between): make it one again.
+            child, ack = (o.LCHILD1, V_ACK) if face == self.up else (o.LCHILD2, H_ACK)
+            self.acks &= ~ack
+            frame = (self.status, self.fwd, self.side, self.up, self.rev)
+            ctx.ask(face, o.INIT_LCHILD, (child, *frame))
+            if self.phase < B_TELL:
+                self.phase = B_WAIT
         elif kind == o.READY_TO_DIS:
             ok = body[0] == 1
             if self.phase == B_CHECK_CHILD2 and face == self.side and ok:
@@ -206,9 +214,17 @@ class LMain(Role):
             if self.phase == B_HANDOVER:
                 from .free import Free
 
-                ctx.become(Free())
+                ctx.become(Free(rev=self.rev))
                 return
         ctx.stay_awake()
+
+    def on_moved(self, ctx, how):
+        """Pulled or pushed out of its place (a straggler took it for a free module after
+        a reversal): no longer the middle of an L-group, it becomes free where it is."""
+        if how == MOVED or how == PUSHED or how == PULLED:
+            from .free import Free
+
+            ctx.become(Free(rev=self.rev))
 
     # -- reversal -----------------------------------------------------------------------
     def _spreading(self, ctx) -> bool:
@@ -238,6 +254,7 @@ class LMain(Role):
             self._set_status(ctx, o.MIDDLE)
         elif status == o.TRUE_FRONT:
             self._set_status(ctx, o.BACKEND)
+            self.flags |= o.RECHECK
         elif status == o.ALT_FRONT and self.phase != F_REVERSED:
             # Nothing stands beyond a new alt-frontend (paper, Proposition 13): as
             # a backend it is clear behind at once; one not yet complete is taken
@@ -252,6 +269,7 @@ class LMain(Role):
             # checks behind it are made again (of the L-children still there).
             self.status = o.BACKEND
             self.phase = B_WAIT
+            self.flags |= o.RECHECK
             self.dirty = True
             self._init_children(ctx, present_only=True)
             ctx.stay_awake()
@@ -332,10 +350,15 @@ class LMain(Role):
         behind = OPPOSITE[self.fwd]
         phase = self.phase
         # Modules behind the L-main go behind L-child-1 (up).
-        goto_up = o.order(o.GOTO, self.fwd, self.side, self.up, self.up)
+        goto_up = o.order(o.GOTO, self.fwd, self.side, self.up, self.up, self.rev)
         direct(ctx, behind, goto_up if self.status == o.BACKEND else None, dirty)
         if phase == B_WAIT:
-            if complete:
+            # (After a reversal, an L-child place may have been left: nobody to wait for.)
+            for face, ack in ((self.up, V_ACK), (self.side, H_ACK)):
+                if not self.acks & ack and not ctx.touching(face):
+                    ctx.cancel(face, o.INIT_LCHILD)
+                    self.acks |= ack
+            if self.complete:
                 self.phase = phase = B_CHECK_CHILD2
         # (An L-child place left empty, in an L-group taken apart before a
         # reversal, has nothing to check.)
@@ -351,7 +374,16 @@ class LMain(Role):
             if not ctx.touching(self.up):
                 self.phase = phase = B_CLEAR
             elif not ctx.asking(self.up, o.READY_TO_DIS):
-                ctx.ask(self.up, o.READY_TO_DIS)
+                # (On a first pass of two, L-child-1 must keep its path module waiting.)
+                ctx.ask(self.up, o.READY_TO_DIS, (0 if self.flags & o.RECHECK else 1,))
+        if phase == B_CLEAR and self.flags & o.RECHECK:
+            # Made a backend by a reversal: a free module still on its way by an order
+            # of the old direction (or a move granted before it) may have landed behind
+            # a place already found clear.  Once more, in the same order (Proposition 14).
+            self.flags &= ~o.RECHECK
+            self.phase = phase = B_CHECK_CHILD2
+            ctx.stay_awake()
+            return
         if phase == B_CLEAR:
             # Clear behind: disassemble once the L-groups above and to the right
             # have started (disassembly goes top-down and sideways).  Nobody in an

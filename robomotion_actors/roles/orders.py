@@ -37,11 +37,13 @@ ORDER_NAMES = (
 
 # L-child kinds (INIT-LCHILD bodies).
 LCHILD1, LCHILD2 = 1, 2
+NOT_A_CHILD = 2  # the answer to READY-TO-DIS from a free module in an L-child place
 
 # L-main flags: neighbours that exist, and what they have told it.
 HAS_ABOVE, HAS_BELOW, HAS_LEFT, HAS_RIGHT = 1, 2, 4, 8
 DIS_UP, DIS_SIDE, ASM_BELOW, ASM_LEFT = 16, 32, 64, 128
 ASM_TOLD = 256  # a front L-main told above and right that its column is complete
+RECHECK = 512  # a backend made by a reversal: checks behind it twice (stragglers may land late)
 NEIGHBOURS = HAS_ABOVE | HAS_BELOW | HAS_LEFT | HAS_RIGHT
 
 MOVE_DIRECTION = int(Kind.MOVE_DIRECTION)
@@ -81,9 +83,12 @@ def initial_flags(neighbours: int) -> int:
     return flags
 
 
-def order(code: int, fwd: int, side: int, up: int, face: int = 0) -> tuple[int, ...]:
-    """A MOVE-DIRECTION body."""
-    return (code, fwd, side, up, face)
+def order(
+    code: int, fwd: int, side: int, up: int, face: int = 0, rev: int = 0
+) -> tuple[int, ...]:
+    """A MOVE-DIRECTION body; ``rev``: the count of reversals of the L-group that gives it (a
+    free module never takes an order older than the one it has)."""
+    return (code, fwd, side, up, face, rev)
 
 
 def back(fwd: int) -> int:
