@@ -53,13 +53,24 @@ def test_an_l_main_acts_on_each_reversal_once():
     assert again.to_ctl == [(o.ACK_REVERSE_DIRECTION, (1,))]
 
 
-def test_an_l_main_ignores_a_reversal_beyond_the_next():
-    """Request 3 before 2: no answer (the asker repeats it), no acknowledgement, no change."""
+def test_an_l_main_ignores_a_reversal_beyond_the_next_from_the_controller():
+    """Request 3 broadcast before 2 reached it: no acknowledgement, no change (the controller
+    repeats request 2 until every tunnel has it, and only then sends 3)."""
     main = lmain()
     ctx = FakeContext(touching={PX, NX})
-    assert main.on_question(ctx, NX, o.REVERSE_DIRECTION, (2,)) is None
     main.on_tell(ctx, CTL, o.REVERSE_DIRECTION, (2,))
-    assert main.fwd == PX and main.rev == 0 and ctx.to_ctl == []
+    assert main.fwd == PX and main.rev == 0 and ctx.to_ctl == [] and ctx.asked == []
+
+
+def test_an_l_main_left_behind_catches_up_on_what_its_neighbour_acted_on():
+    """REVERSE-DIRECTION 2 from a neighbouring L-main, which acted on 1 and 2, reaching one made
+    before request 1 (by a late INIT-LMAIN): it acts on 1, then 2, once each (two flips)."""
+    main = lmain(o.TRUE_FRONT)
+    ctx = FakeContext(touching={PX, NX})
+    assert main.on_question(ctx, NX, o.REVERSE_DIRECTION, (2,)) == ()
+    assert main.rev == 2 and main.fwd == PX
+    assert main.status == o.ALT_FRONT  # true-frontend, then backend, then alt-frontend
+    assert main.on_question(ctx, NX, o.REVERSE_DIRECTION, (2,)) == () and main.rev == 2
 
 
 def test_an_l_main_takes_the_next_reversal_only_once_the_last_has_been_passed_on():

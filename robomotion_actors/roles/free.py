@@ -64,6 +64,8 @@ class Free(Role):
             fwd, side, up, neighbours, rev = body
             if OPPOSITE[face] != fwd:
                 return None
+            if rev < self.rev:
+                return ()  # asked before a reversal that this module has heard of
             ctx.become(LMain(fwd, side, up, o.ALT_FRONT, o.initial_flags(neighbours), rev=rev))
             return ()
         if kind == o.INIT_LCHILD:

@@ -135,9 +135,13 @@ class LMain(Role):
     def on_question(self, ctx, face, kind, body):
         up, side, fwd = self.up, self.side, self.fwd
         if kind == o.REVERSE_DIRECTION:
+            # From the L-main ahead or behind, which acted on every request up to
+            # ``count``: an L-main left behind (made in the old direction by a late
+            # INIT-LMAIN) acts on each of those it missed, in order, once each.
             count = body[0]
-            if count == self.rev + 1 and not self._spreading(ctx):
-                self._reverse(ctx, count, face)
+            if count > self.rev and not self._spreading(ctx):
+                for k in range(self.rev + 1, count + 1):
+                    self._reverse(ctx, k, face)
             return () if count <= self.rev else None
         if body and body[-1] != self.rev and kind in o.BETWEEN_GROUPS:
             return None  # asked in another direction: wait until both agree

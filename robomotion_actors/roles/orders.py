@@ -83,9 +83,7 @@ def initial_flags(neighbours: int) -> int:
     return flags
 
 
-def order(
-    code: int, fwd: int, side: int, up: int, face: int = 0, rev: int = 0
-) -> tuple[int, ...]:
+def order(code: int, fwd: int, side: int, up: int, face: int = 0, rev: int = 0) -> tuple[int, ...]:
     """A MOVE-DIRECTION body; ``rev``: the count of reversals of the L-group that gives it (a
     free module never takes an order older than the one it has)."""
     return (code, fwd, side, up, face, rev)
