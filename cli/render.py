@@ -51,6 +51,8 @@ def render(
         fail(f"not a valid trace: {e}")
     except OSError as e:
         fail(f"{path}: cannot read: {e.strerror or e}")
+    except MemoryError:
+        fail(f"not a valid trace: {path}: too large to draw in this machine's memory")
     if step is not None and step > replay.last:
         fail(f"--step: the trace ends at step {replay.last}, got {step}")
     if png is None:

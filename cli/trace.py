@@ -37,6 +37,8 @@ def verify(
         fail(f"not a valid trace: {e}", FAILED)
     except OSError as e:
         fail(f"{path}: cannot read: {e.strerror or e}")
+    except MemoryError:
+        fail(f"not a valid trace: {path}: too large to replay in this machine's memory", FAILED)
     typer.echo(one_line_json(summary))
     if not summary["ok"]:
         raise typer.Exit(FAILED)
@@ -64,4 +66,6 @@ def convert(
         fail(f"not a valid trace: {e}", FAILED)
     except OSError as e:
         fail(f"{e.filename or dest}: cannot write: {e.strerror or e}")
+    except MemoryError:
+        fail(f"not a valid trace: {path}: too large for this machine's memory", FAILED)
     out.print(f"wrote {target} ({records} records, {target.stat().st_size} bytes)")

@@ -259,6 +259,8 @@ def test_the_writer_marks_an_incomplete_end(tmp_path: Path) -> None:
          "a move must be"),
         (lambda text: [text[0].replace('"seed":1', '"seed":true'), *text[1:]], "integer seed"),
         (lambda text: [*text, text[-1]], "after the end record"),
+        (lambda text: [text[0], text[1].replace("[0,0,0,0,", "[0,9999999,0,0,"), *text[2:]],
+         "outside the lattice"),
         (lambda text: [*text[:-1], '{"type":"roles","t":1,"changes":[[0,"ghost"]]}', text[-1]],
          "roles record for step 1 after step"),
     ],

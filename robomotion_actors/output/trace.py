@@ -44,6 +44,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from types import TracebackType
 from typing import IO, Any
 
+from ..physics.lattice import OFFSET
 from .files import refuse_special_file
 from .trace_binary import MAGIC, BinaryDecoder, BinaryEncoder, BinaryTraceError
 
@@ -291,9 +292,18 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
+REACH = OFFSET - 2
+"""How far from the origin a recorded cell may lie, along each axis: inside the
+lattice's packed coordinates with room for a pushed module's step beyond."""
+
+
 def _cell(v: Any, where: str) -> None:
     if not isinstance(v, list) or len(v) != 3 or not all(_is_int(a) for a in v):
         raise TraceError(f"{where}: {_show(v)} is not a cell [x, y, z]")
+    if not all(-REACH <= a <= REACH for a in v):
+        raise TraceError(
+            f"{where}: cell {_show(v)} is outside the lattice (|x|, |y|, |z| <= {REACH})"
+        )
 
 
 def _show(v: Any) -> str:
@@ -396,6 +406,7 @@ def _check_init(record: dict[str, Any], where: str) -> int:
         ):
             raise TraceError(f"{where}: init module {_show(entry)} is not [id, x, y, z, role]")
         mid, x, y, z, role = entry
+        _cell(entry[1:4], where)
         if not 0 <= mid < n or seen[mid]:
             raise TraceError(f"{where}: module ids must be 0..{n - 1}, each once (got {mid})")
         seen[mid] = True
