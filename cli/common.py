@@ -33,6 +33,9 @@ def check_trace_file(path: Path) -> None:
         fail(f"{path}: no such trace file")
     if path.is_dir():
         fail(f"{path}: is a directory, not a trace file")
+    kind = file_kind(path.stat().st_mode)
+    if kind != "a regular file":  # /dev/zero would be read for ever
+        fail(f"{path}: is {kind}, not a trace file")
     if not os.access(path, os.R_OK):
         fail(f"{path}: cannot read the trace file (permission denied)")
 

@@ -386,3 +386,29 @@ def test_a_truncated_binary_trace_is_refused(tmp_path: Path) -> None:
         cut.write_bytes(data[:size])
         with pytest.raises(TraceError, match="binary trace|no end record|init record"):
             verify_trace(cut)
+
+
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/null"])
+def test_a_device_is_not_a_trace_file(device: str) -> None:
+    """verify and render refuse a device at once (exit 2) instead of reading it for ever."""
+    for args in (["verify", device], ["render", device, "--out", "/tmp/never.png"]):
+        result = invoke("trace", *args)
+        assert result.exit_code == 2
+        assert result.stderr == f"robomotion: {device}: is a device, not a trace file\n"
+
+
+def test_a_run_that_moved_after_its_last_sample_is_checked_once_more_at_its_end(
+    tmp_path: Path,
+) -> None:
+    """monitor_every 2, a cut at step 5 and the end at 5: the monitors' final check counts it."""
+    path = tmp_path / "late.jsonl"
+    scenario = {"algorithm": "waterflow", "run": {"goal": 100, "monitor_every": 2}}
+    with TraceWriter(path, seed=1, scenario=scenario) as w:
+        w.init([(0, 0, 0, 0, "waterflow"), (1, 1, 0, 0, "waterflow"), (2, 2, 0, 0, "waterflow")])
+        w.step(5, [[2, [2, 0, 0], [2, 1, 0], "slide"]])
+        w.end(5, {"steps": 5, "reached": False, "distance": 0.0, "actuations": 1,
+                  "sam": 1 / 15, "moves_granted": 1, "modules": 3, "goal": 100,
+                  "violations": 1, "violations_by_kind": {"connectivity": 1}})  # fmt: skip
+    summary = verify_trace(path)
+    assert summary["ok"], summary
+    assert summary["recomputed"]["violations_by_kind"] == {"connectivity": 1}
