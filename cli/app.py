@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import typer
@@ -28,29 +29,38 @@ from . import trace as trace_cmd
 from .common import fail
 
 
+def one_line_errors(call: Callable[[], Any], standalone_mode: bool = True) -> Any:
+    """Run a click command's ``main`` (given as ``call``, in non-standalone mode) so that
+    its usage errors come out as one line ``robomotion: ...`` with their exit code."""
+    try:
+        result = call()
+    except NoArgsIsHelpError as e:  # a bare group: its help, as asked
+        e.show()
+        result = e.exit_code
+    except ClickException as e:
+        message = " ".join(e.format_message().split())
+        context = getattr(e, "ctx", None)
+        where = f" ({context.command_path})" if context is not None else ""
+        sys.stderr.write(f"robomotion: {message}{where}\n")
+        result = e.exit_code
+    except typer.Abort:  # Ctrl-C or end of input at a prompt
+        sys.stderr.write("robomotion: interrupted\n")
+        result = 130
+    if not standalone_mode:
+        return result
+    sys.exit(result if isinstance(result, int) else 0)
+
+
 class OneLineErrors(TyperGroup):
     """The command line's own usage errors (``--size abc``, an unknown option or
     command) as one line ``robomotion: ...`` on stderr with exit 2, like every
     other bad input, instead of click's boxed usage text."""
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
-        try:
-            result = super().main(*args, standalone_mode=False, **kwargs)
-        except NoArgsIsHelpError as e:  # a bare group: its help, as asked
-            e.show()
-            result = e.exit_code
-        except ClickException as e:
-            message = " ".join(e.format_message().split())
-            context = getattr(e, "ctx", None)
-            where = f" ({context.command_path})" if context is not None else ""
-            sys.stderr.write(f"robomotion: {message}{where}\n")
-            result = e.exit_code
-        except typer.Abort:  # Ctrl-C or end of input at a prompt
-            sys.stderr.write("robomotion: interrupted\n")
-            result = 130
-        if not standalone_mode:
-            return result
-        sys.exit(result if isinstance(result, int) else 0)
+        parent = super()
+        return one_line_errors(
+            lambda: parent.main(*args, standalone_mode=False, **kwargs), standalone_mode
+        )
 
 
 app = typer.Typer(
@@ -85,7 +95,9 @@ def bench(ctx: typer.Context) -> None:
     except Exception as e:  # any failure of that module must not take run and trace down
         fail(f"bench is unavailable: cli/bench.py failed to load: {type(e).__name__}: {e}")
     group = typer.main.get_command(module.app)
-    group.main(args=ctx.args, prog_name="robomotion bench", standalone_mode=True)
+    one_line_errors(
+        lambda: group.main(args=ctx.args, prog_name="robomotion bench", standalone_mode=False)
+    )
 
 
 def main() -> None:

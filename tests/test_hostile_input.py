@@ -256,6 +256,7 @@ def test_render_refuses_to_draw_over_its_own_trace(tmp_path: Path) -> None:
         (["trace", "verify"], "Missing argument"),
         (["trace", "render", "x.jsonl", "--step", "many"], "Invalid value for '--step'"),
         (["run", "--drop-rate"], "Option '--drop-rate' requires an argument"),
+        (["bench", "--bogus"], "No such option: --bogus (robomotion bench)"),
     ],
 )
 def test_usage_errors_are_one_line_with_exit_2(args: list[str], expected: str) -> None:
