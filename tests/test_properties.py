@@ -316,3 +316,29 @@ def test_trace_commands_on_any_mutated_trace_exit_cleanly(
         }[command]
         result = runner.invoke(app, ["trace", command, str(path), *extra])
     one_line_error(result, (1,) if command == "verify" else (1, 2))
+
+
+@settings(BOUNDED, max_examples=30)
+@given(data=scenarios)
+def test_robomotion_run_on_any_scenario_file_succeeds_or_fails_on_one_line(
+    data: dict[str, Any],
+) -> None:
+    """Generated scenario files through the command line: exit 0, 1 or 2, one line."""
+    data = {k: v for k, v in data.items() if k != "output"}  # never write outside tmp
+    try:  # keep the runs that would be accepted small and quick
+        s = Scenario.from_dict(data)
+        small = s.world.modules <= 1000 and s.run.model != "wallclock"
+    except ScenarioError:
+        small = True
+    if not small:
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "generated.toml"
+        path.write_text(toml_text(data), encoding="utf-8", errors="surrogatepass")
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            result = runner.invoke(app, ["run", str(path), "--max-steps", "20", "--json"])
+        finally:
+            os.chdir(cwd)
+    one_line_error(result, (1, 2))
