@@ -169,9 +169,13 @@ def _checkpoints(
         return None
     if every < 1:
         fail(f"--checkpoint-every: must be an integer >= 1, got {every}")
+    if s.run.model == "wallclock":
+        fail("--checkpoint-every: a wall-clock run is not reproducible, so it cannot be resumed")
     if path is None:
         base = os.fspath(trace_path) if trace_path is not None else f"{s.name}.jsonl"
         path = Path(base + ".checkpoint")
+    if path.exists() and not path.is_file():
+        fail(f"checkpoint {path}: is not a regular file")
     return Checkpoints(output_path(os.fspath(path), "checkpoint"), every, s)
 
 

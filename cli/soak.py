@@ -37,6 +37,7 @@ from .common import FAILED, err, fail, one_line_json, out
 from .interrupt import StopOnSignal
 
 SAVE_EVERY = 5.0  # seconds between rewrites of the table while the soak goes
+OUTPUTS = ("results.csv", "summary.json", "soak.md")
 
 
 def soak(
@@ -99,6 +100,9 @@ def _soak(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         fail(f"--out {out_dir}: cannot create it: {e.strerror or e}")
+    for name in OUTPUTS:
+        if (out_dir / name).exists() and not (out_dir / name).is_file():
+            fail(f"--out {out_dir}: {name} is there and is not a regular file")
     command = f"robomotion soak --runs {runs} --seed {seed}" + (
         f" --max-side {max_side}" if max_side != MAX_SIDE else ""
     )

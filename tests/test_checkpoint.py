@@ -193,3 +193,7 @@ def test_checkpoint_options_are_checked_before_the_run(tmp_path: Path) -> None:
     """A bad interval, or a path without an interval: usage errors."""
     assert "--checkpoint-every: must be an integer >= 1" in refusal("--checkpoint-every", "0")
     assert "give --checkpoint-every" in refusal("--checkpoint", str(tmp_path / "c"))
+    assert "is not a regular file" in refusal(
+        "--checkpoint-every", "5", "--checkpoint", "/dev/null"
+    )
+    assert "cannot be resumed" in refusal("--checkpoint-every", "5", "--model", "wallclock")
