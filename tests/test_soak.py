@@ -79,14 +79,14 @@ def test_drawn_cases_keep_to_the_ranges_of_the_issue() -> None:
     assert all(max(draw_case(1, i, max_side=6).sides) <= 6 for i in range(50))
 
 
-def test_faults_that_heal_let_a_run_reach_the_goal_that_total_loss_prevents() -> None:
+def test_faults_that_heal_let_a_run_reach_the_goal_that_total_loss_prevents(model: str) -> None:
     """Every message lost: no move, a deadlock.  The same faults healed at step 5:
-    from step 6 the robot moves and reaches its goal."""
+    from step 6 the robot moves and reaches its goal, in every model."""
     lost = Faults(drop=1.0)
-    sim = Simulation(cube(4), seed=3, goal=3, faults=lost, watchdog=50, max_steps=400)
-    stuck = asyncio.run(sim.run())
+    options = {"model": model, "seed": 3, "goal": 3, "faults": lost, "max_steps": 400}
+    stuck = asyncio.run(Simulation(cube(4), watchdog=50, **options).run())
     assert stuck.deadlock is not None and not stuck.metrics["reached"]
-    healed = Simulation(cube(4), seed=3, goal=3, faults=lost, heal_at=5, max_steps=400)
+    healed = Simulation(cube(4), heal_at=5, **options)
     outcome = asyncio.run(healed.run())
     assert outcome.metrics["reached"] and outcome.metrics["violations"] == 0
     assert healed.runtime.policy is None
@@ -146,6 +146,11 @@ def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Pa
     assert {r["model"] for r in rows} == {"serial", "synchronous", "asynchronous"}
     page = (out / "soak.md").read_text()
     assert "robomotion soak --runs 30 --seed 7" in page and "None." in page
+    # The same runs as the first 30 rows of the committed 1,000-run table.
+    committed = rows_of(Path(__file__).resolve().parent.parent / "docs/soak/results.csv")[:30]
+    assert [{k: r[k] for k in DETERMINED} for r in rows] == [
+        {k: r[k] for k in DETERMINED} for r in committed
+    ]
     # A row's command replays it: the same determined figures.
     replayed = runner.invoke(app, ["soak", "--seed", "7", "--replay", "4", "--json"])
     assert replayed.exit_code == 0, replayed.output
@@ -231,7 +236,12 @@ def test_a_soak_that_is_interrupted_keeps_its_finished_rows_and_stops_its_worker
     rows = rows_of(out / "results.csv")
     assert len(rows) == summary["finished"]
     assert "interrupted:" in (out / "soak.md").read_text()
-    assert running_in_group(proc.pid) == []  # the workers went with the command
+    # The workers were stopped and reaped by the command; multiprocessing's resource
+    # tracker ends by itself when the command's end closes its pipe: allow it a moment.
+    deadline = time.monotonic() + 10
+    while running_in_group(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert running_in_group(proc.pid) == []
 
 
 def running_in_group(pgid: int) -> list[int]:
