@@ -19,6 +19,11 @@ from .common import FAILED, err, fail, one_line_json, out, output_path, write_js
 LISTED = 10  # violations listed in the summary
 
 
+class Algorithm(StrEnum):
+    robomotion = "robomotion"
+    waterflow = "waterflow"
+
+
 class Model(StrEnum):
     serial = "serial"
     synchronous = "synchronous"
@@ -32,6 +37,9 @@ def run(
         typer.Argument(help="Scenario file (TOML, see configs/); default: a cube of side 6."),
     ] = None,
     seed: Annotated[int | None, typer.Option(help="Random seed (run.seed).")] = None,
+    algorithm: Annotated[
+        Algorithm | None, typer.Option(help="robomotion, or the waterflow baseline (algorithm).")
+    ] = None,
     model: Annotated[Model | None, typer.Option(help="Execution model (run.model).")] = None,
     size: Annotated[
         int | None, typer.Option(help="Run a cube of this side instead (goal: size - 1).")
@@ -56,6 +64,7 @@ def run(
         key: value
         for key, value in (
             ("run.seed", seed),
+            ("algorithm", algorithm.value if algorithm is not None else None),
             ("run.model", model.value if model is not None else None),
             ("world.size", size),
             ("faults.drop", drop_rate),
@@ -106,6 +115,7 @@ def _scenario(path: Path | None) -> Scenario:
 
 _OPTIONS = {
     "run.seed": "--seed",
+    "algorithm": "--algorithm",
     "run.model": "--model",
     "world.size": "--size",
     "faults.drop": "--drop-rate",
@@ -123,7 +133,9 @@ def _with_options(message: str) -> str:
 
 
 def _succeeded(result: dict[str, Any]) -> bool:
-    return bool(result["reached"]) and result["violations"] == 0 and not result["deadlock"]
+    from robomotion_actors.runs.sim import succeeded  # (loads the runtime)
+
+    return succeeded(result)  # a baseline's stability violations are its result
 
 
 def _result(s: Scenario, outcome: Any) -> dict[str, Any]:
@@ -173,7 +185,7 @@ def _summary(
     ok = _succeeded(m)
     table = Table(
         title=f"robomotion run: {s.name}",
-        caption="reached the goal, no violation, no deadlock" if ok else "FAILED",
+        caption=_caption(ok, m),
         show_header=False,
     )
     table.add_column("metric")
@@ -228,6 +240,14 @@ def _summary(
         out.print(_violations_table(outcome.violations))
     if outcome.deadlock:
         out.print(_stuck_table(outcome.deadlock))
+
+
+def _caption(ok: bool, m: dict[str, Any]) -> str:
+    if not ok:
+        return "FAILED"
+    if m["violations"]:
+        return "reached the goal, no deadlock; stability violations: the baseline's result"
+    return "reached the goal, no violation, no deadlock"
 
 
 def _deadlock_text(deadlock: dict[str, Any] | None) -> str:

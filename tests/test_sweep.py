@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
+import multiprocessing
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -13,11 +18,14 @@ from typer.testing import CliRunner
 
 from cli.app import app
 from robomotion_actors.runs.sweep import (
+    MEASURED,
     PLOTS,
     RESULT_COLUMNS,
     SUMMARY_COLUMNS,
     Plan,
     SweepError,
+    parse_param,
+    run_sweep,
     summarise,
     write_csv,
 )
@@ -103,7 +111,13 @@ def test_two_sizes_give_a_row_each_and_json_prints_one_object(tmp_path: Path) ->
     assert [(r["size"], r["modules"]) for r in report["runs"]] == [(4, 64), (6, 216)]
     assert [s["size"] for s in report["summary"]] == [4, 6]
     assert len(read_csv(tmp_path / "results.csv")[1]) == 2
-    assert {Path(f).name for f in report["files"]} == {"results.csv", "summary.csv", *PLOTS}
+    assert {Path(f).name for f in report["files"]} == {
+        "results.csv",
+        "summary.csv",
+        "sweep.json",
+        *PLOTS,
+        "param-size.png",
+    }
 
 
 def test_a_run_that_misses_its_goal_makes_the_sweep_exit_1(tmp_path: Path) -> None:
@@ -176,11 +190,12 @@ def test_summarise_gives_mean_min_and_max_over_seeds() -> None:
     """Two seeds of one size and model become one summary row; counts add up."""
     rows = [
         {c: 0 for c in RESULT_COLUMNS}
-        | {"size": 4, "modules": 64, "model": "serial", "seed": seed, "steps": steps,
+        | {"size": 4, "modules": 64, "algorithm": "robomotion", "model": "serial", "seed": seed,
+           "steps": steps,
            "steps_per_unit": steps / 3, "reached": reached, "deadlock": False, "violations": 0}
         for seed, steps, reached in ((1, 36, True), (2, 42, False))
     ]  # fmt: skip
-    (s,) = summarise(rows)
+    (s,) = summarise(Plan(()), rows)
     assert (s["runs"], s["reached"], s["deadlocks"]) == (2, 1, 0)
     assert (s["steps_mean"], s["steps_min"], s["steps_max"]) == (39, 36, 42)
     assert s["steps_per_unit_mean"] == pytest.approx(13)
@@ -193,3 +208,193 @@ def test_write_csv_replaces_the_file_in_one_step(tmp_path: Path) -> None:
     write_csv(path, ("a", "b"), [{"a": 1, "b": 2}])
     assert path.read_text() == "a,b\n1,2\n"
     assert [p.name for p in tmp_path.iterdir()] == ["t.csv"]
+
+
+# -- sweeps as experiments: algorithms, parameters, parallel workers, resume -------------------
+
+GRID = ("--sizes", "4", "--seeds", "1", "--models", "serial",
+        "--algorithms", "robomotion,waterflow", "--param", "faults.drop=0,0.1")  # fmt: skip
+
+
+def deterministic(path: Path) -> list[dict[str, str]]:
+    """The rows of a results.csv without the measured columns (wall time, memory)."""
+    return [{k: v for k, v in r.items() if k not in MEASURED} for r in read_csv(path)[1]]
+
+
+def test_a_2x2_grid_gives_the_same_csv_with_jobs_2_as_with_jobs_1(tmp_path: Path) -> None:
+    """2 algorithms x 2 drop rates: the same rows in the same order whatever --jobs, and a
+    plot against the parameter."""
+    one, two = tmp_path / "one", tmp_path / "two"
+    for jobs, out in (("1", one), ("2", two)):
+        result = sweep(*GRID, "--jobs", jobs, "--out", str(out), "--json")
+        assert result.exit_code == 0, result.output
+    columns, rows = read_csv(two / "results.csv")
+    assert (
+        tuple(columns)
+        == Plan.build(
+            sizes=[4], seeds=[1], models=["serial"], params=[("faults.drop", [0.0])]
+        ).columns
+    )
+    assert [(r["algorithm"], r["faults.drop"]) for r in rows] == [
+        ("robomotion", "0.0"), ("robomotion", "0.1"), ("waterflow", "0.0"), ("waterflow", "0.1"),
+    ]  # fmt: skip
+    assert deterministic(one / "results.csv") == deterministic(two / "results.csv")
+    assert (one / "summary.csv").read_text() != ""  # (its wall times differ, so not compared)
+    assert image.imread(two / "param-faults.drop.png").shape[1] > 1000
+    report = json.loads(result.stdout)
+    assert [(s["algorithm"], s["faults.drop"], s["runs"]) for s in report["summary"]] == [
+        ("robomotion", 0.0, 1), ("robomotion", 0.1, 1), ("waterflow", 0.0, 1),
+        ("waterflow", 0.1, 1),
+    ]  # fmt: skip
+
+
+def test_a_resumed_sweep_runs_only_the_rows_it_lacks(tmp_path: Path) -> None:
+    """A results.csv cut short (as an interrupted sweep leaves it): --resume keeps its
+    row as it is and runs the other; the rows then equal those of the full sweep."""
+    args = ("--sizes", "4", "--seeds", "1,2", "--models", "serial", "--out", str(tmp_path))
+    assert sweep(*args, "--jobs", "2").exit_code == 0
+    full = (tmp_path / "results.csv").read_text().splitlines()
+    (tmp_path / "results.csv").write_text("\n".join(full[:2]) + "\n")  # header + seed 1
+    result = sweep(*args, "--resume", "--json")
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert report["resumed"] == 1
+    again = (tmp_path / "results.csv").read_text().splitlines()
+    assert again[1] == full[1]  # the kept row, byte for byte (its own wall time)
+    assert deterministic(tmp_path / "results.csv")[1] == {
+        k: v for k, v in zip(full[0].split(","), full[2].split(","), strict=True)
+        if k not in MEASURED
+    }  # fmt: skip
+
+
+def test_resume_refuses_the_results_of_other_settings(tmp_path: Path) -> None:
+    """--resume under other faults than the rows were made with: exit 2, nothing run."""
+    args = ("--sizes", "4", "--seeds", "1", "--models", "serial", "--out", str(tmp_path))
+    assert sweep(*args).exit_code == 0
+    before = (tmp_path / "results.csv").read_text()
+    result = sweep(*args, "--resume", "--drop-rate", "0.1")
+    assert result.exit_code == 2
+    assert "was made with other settings" in result.stderr
+    assert (tmp_path / "results.csv").read_text() == before
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--param", "faults.drop=0,2"], "faults.drop: must be between 0 and 1, got 2"),
+        (["--param", "faults.nope=1"], "faults.nope: unknown key"),
+        (["--param", "run.seed=1,2"], "--param run.seed: use --seeds for it"),
+        (["--param", "faults.drop"], "--param: expected KEY=V1,V2,..."),
+        (["--algorithms", "mmm"], "--algorithms: must be among robomotion, waterflow"),
+        (["--jobs", "0"], "--jobs: must be at least 1, got 0"),
+    ],
+)
+def test_bad_grid_options_exit_2_with_one_line(tmp_path: Path, args: list[str], message: str):
+    """A bad --param, --algorithms or --jobs stops the sweep before any run."""
+    result = sweep(*args, "--out", str(tmp_path / "out"))
+    assert result.exit_code == 2
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_plan_runs_sizes_then_algorithms_models_parameters_and_seeds() -> None:
+    """The grid's order; Waterflow runs get convex transitions, Robomotion runs never."""
+    plan = Plan.build(
+        sizes=[4], seeds=[1, 2], models=["serial"], algorithms=["waterflow", "robomotion"],
+        params=[("faults.drop", [0.0, 0.1])],
+    )  # fmt: skip
+    assert [(r.algorithm, r.params, r.seed) for r in plan.runs] == [
+        (a, (("faults.drop", d),), seed)
+        for a in ("waterflow", "robomotion") for d in (0.0, 0.1) for seed in (1, 2)
+    ]  # fmt: skip
+    for r in plan.runs:
+        assert r.scenario.convex_transitions is (r.algorithm == "waterflow")
+        assert r.scenario.faults.drop == dict(r.params)["faults.drop"]
+    assert parse_param("runtime.latency=[0.05,0.5],[0,1]") == (
+        "runtime.latency",
+        [(0.05, 0.5), (0.0, 1.0)],
+    )
+
+
+def test_an_interrupt_stops_every_worker_and_is_raised_again() -> None:
+    """run_sweep with two workers, interrupted after the first row: no process is left."""
+    plan = Plan.build(sizes=[4], seeds=[1, 2, 3], models=["serial"])
+    seen: list[int] = []
+
+    def stop(rows: list[dict[str, Any]]) -> None:
+        seen.append(len(rows))
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(plan, jobs=2, on_row=stop)
+    assert seen == [1]
+    assert multiprocessing.active_children() == []
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(tmp_path: Path) -> None:
+    """A real Ctrl-C (SIGINT) during a sweep whose --out holds an earlier sweep's files:
+    exit 130 with one line, results.csv with this sweep's finished rows, none of the
+    earlier summary or plots left beside them, and no worker process left running."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("summary.csv", "figure6.png", "sam.png", "param-faults.drop.png"):
+        (out / name).write_text("from an earlier sweep")
+    (out / "results.csv").write_text("size,model\n99,earlier\n")
+    exe = Path(sys.executable).with_name("robomotion")
+    proc = subprocess.Popen(
+        [str(exe), "sweep", "--sizes", "4,6,8,10,12", "--seeds", "1,2", "--models", "serial",
+         "--jobs", "1", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            rows = read_csv(out / "results.csv")[1] if (out / "results.csv").exists() else []
+            if rows and rows[0].get("size") == "4":
+                break
+            time.sleep(0.1)
+        workers = [pid for pid in _children(proc.pid) if "spawn_main" in _cmdline(pid)]
+        assert workers, "the sweep runs its run in a worker process"
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert stderr.strip().splitlines() == [
+        f"robomotion: interrupted; {out / 'results.csv'} holds the runs that finished "
+        "(--resume goes on)"
+    ]
+    columns, rows = read_csv(out / "results.csv")
+    assert tuple(columns) == RESULT_COLUMNS and rows and rows[0]["size"] == "4"
+    left = sorted(p.name for p in out.iterdir())
+    assert left == ["results.csv", "sweep.json"]
+    for pid in workers:
+        assert not Path(f"/proc/{pid}").exists() or _zombie(pid), f"worker {pid} left running"
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            found += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return found
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")
+    except OSError:
+        return ""
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"
+    except OSError:
+        return True

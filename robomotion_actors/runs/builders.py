@@ -6,6 +6,7 @@ with 2 x 2 cross-sections; in every slice, for even ``y`` and ``z``, the L-main
 at ``(x, y, z)``, L-child-1 above it at ``(x, y, z + 1)``, L-child-2 beside it at
 ``(x, y + 1, z)`` and a free module in the path space ``(x, y + 1, z + 1)``.
 The back slice has backend status, the front slice true-frontend status.
+The Waterflow baseline starts from the same cells, every module part of the body.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from ..roles import orders as o
 from ..roles.free import Free
 from ..roles.lchild import LChild1, LChild2
 from ..roles.lmain import LMain
+from ..roles.waterflow import Waterflow
 from ..runtime.actor import Role
 
 
@@ -72,3 +74,21 @@ def cube(s: int) -> Layout:
     if s < 4 or s % 2:
         raise ValueError(f"cube side must be an even number >= 4, got {s}")
     return box(s, s, s)
+
+
+def waterflow_box(a: int, b: int, c: int) -> Layout:
+    """The Waterflow baseline's start: the same solid box, every module a body module
+    of the surface flow (no tunnels, no roles to assign)."""
+    shape = box(a, b, c)  # the same cells, in the same order, with the same checks
+    return Layout(shape.cells, [Waterflow() for _ in shape.cells])
+
+
+def waterflow_cube(s: int) -> Layout:
+    """The Waterflow baseline's cube of even side ``s >= 4``."""
+    if s < 4 or s % 2:
+        raise ValueError(f"cube side must be an even number >= 4, got {s}")
+    return waterflow_box(s, s, s)
+
+
+LAYOUTS = {"robomotion": (cube, box), "waterflow": (waterflow_cube, waterflow_box)}
+"""Per algorithm: the builders of its cube and of its box."""

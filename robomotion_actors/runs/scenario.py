@@ -2,6 +2,7 @@
 
     name = "faults"
     description = "A cube of side 6 under message loss"
+    algorithm = "robomotion"  # or "waterflow", the baseline (convex_transitions on)
 
     [world]
     shape = "cube"            # or "box" with sides = [a, b, c]
@@ -53,9 +54,10 @@ from pydantic import (
 )
 
 from ..transport import Faults
-from .builders import Layout, box, cube
+from .builders import LAYOUTS, Layout
 
 MODELS = ("serial", "synchronous", "asynchronous", "wallclock")
+ALGORITHMS = ("robomotion", "waterflow")  # Waterflow: the surface-flow baseline
 TIMED_MODELS = ("asynchronous", "wallclock")  # the models that read [runtime]
 DEFAULT_SIZE = 6
 
@@ -178,7 +180,8 @@ class WorldConfig(_Table):
         """Extent along ``x``, the direction of travel."""
         return self.size if self.shape == "cube" else self.sides[0]  # type: ignore[index,return-value]
 
-    def layout(self) -> Layout:
+    def layout(self, algorithm: str = "robomotion") -> Layout:
+        cube, box = LAYOUTS[algorithm]
         if self.shape == "cube":
             return cube(self.size)  # type: ignore[arg-type]
         return box(*self.sides)  # type: ignore[misc]
@@ -253,12 +256,33 @@ class Scenario(_Table):
 
     name: StrictStr = "default"
     description: StrictStr = ""
+    # robomotion | waterflow (the surface-flow baseline of the paper's figure 6)
+    algorithm: Literal["robomotion", "waterflow"] = "robomotion"
     convex_transitions: StrictBool = False  # baselines only (SPEC 2); Robomotion never
     world: WorldConfig = Field(default_factory=WorldConfig)
     run: RunConfig = Field(default_factory=RunConfig)
     faults: FaultsConfig = Field(default_factory=FaultsConfig)
     runtime: RuntimeConfig = Field(default_factory=RuntimeConfig)
     output: OutputConfig = Field(default_factory=OutputConfig)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _waterflow_turns_corners(cls, data: Any) -> Any:
+        # Waterflow climbs over the top and turns down the front with convex moves:
+        # on by default for it (an explicit false is refused below).
+        if isinstance(data, dict) and data.get("algorithm") == "waterflow":
+            if "convex_transitions" not in data:
+                return {**data, "convex_transitions": True}
+        return data
+
+    @model_validator(mode="after")
+    def _waterflow_needs_convex(self) -> Scenario:
+        if self.algorithm == "waterflow" and not self.convex_transitions:
+            raise ValueError(
+                'algorithm = "waterflow" needs convex_transitions = true (it moves over '
+                "the top edge and down the front with convex transitions)"
+            )
+        return self
 
     @classmethod
     def default(cls) -> Scenario:
@@ -289,6 +313,9 @@ class Scenario(_Table):
         whose goal is its own default."""
         data = self.model_dump(by_alias=True)
         for key, value in changes.items():
+            if key == "algorithm" and "convex_transitions" not in changes:
+                # each algorithm's own default for convex moves (see the validators)
+                data["convex_transitions"] = value == "waterflow"
             if key == "world.size":
                 data["world"] = {"shape": "cube", "size": value}
                 data["run"]["goal"] = None
@@ -322,7 +349,8 @@ class Scenario(_Table):
         s = self.override(overrides) if overrides else self
         path = trace_path if trace_path is not None else s.output.trace
         return Simulation(
-            s.world.layout(),
+            s.world.layout(s.algorithm),
+            algorithm=s.algorithm,
             model=s.run.model,
             seed=s.run.seed,
             goal=s.goal,
@@ -432,6 +460,7 @@ def _table_of(annotation: Any) -> Any:
 
 
 __all__ = [
+    "ALGORITHMS",
     "MODELS",
     "FaultsConfig",
     "OutputConfig",

@@ -26,6 +26,20 @@ from ..transport import Faults
 from .builders import Layout
 
 MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
+BASELINE_RESULTS = frozenset({"stability"})
+"""Violations that are a baseline's result, not a failure (SPEC 3): Waterflow is blind to
+gravity, so how often it breaks the force limit is one of its figures."""
+
+
+def succeeded(metrics: dict[str, Any]) -> bool:
+    """Did the run reach its goal with no deadlock and no violation?  For a baseline
+    (any algorithm but Robomotion), stability violations are counted, not failed."""
+    if not metrics["reached"] or metrics["deadlock"]:
+        return False
+    if metrics.get("algorithm", "robomotion") == "robomotion":
+        return metrics["violations"] == 0
+    kinds = metrics.get("violations_by_kind", {})
+    return all(k in BASELINE_RESULTS for k, v in kinds.items() if v)
 
 
 def peak_rss_bytes() -> int:
@@ -49,6 +63,7 @@ class Simulation:
         self,
         layout: Layout,
         *,
+        algorithm: str = "robomotion",
         model: str = "serial",
         seed: int = 0,
         goal: int | None = None,
@@ -65,6 +80,7 @@ class Simulation:
         if model not in MODELS:
             raise ValueError(f"unknown execution model {model!r}; choose from {sorted(MODELS)}")
         self.layout = layout
+        self.algorithm = algorithm
         self.model = model
         self.seed = seed
         self.goal = goal
@@ -161,6 +177,7 @@ class Simulation:
             by_kind[v.kind] = by_kind.get(v.kind, 0) + 1
         goal = self.goal
         return {
+            "algorithm": self.algorithm,
             "model": self.model,
             "seed": self.seed,
             "modules": n,

@@ -1,36 +1,53 @@
-"""Sweeps of the cube test (SPEC 7) over sizes, seeds and execution models.
+"""Sweeps of the cube test (SPEC 7) as experiments: a grid of sizes x algorithms x
+models x any scenario parameters x seeds.
 
-    plan = Plan.build(sizes=[4, 6], seeds=[1, 2], models=["serial"])
-    rows = run_sweep(plan)              # one row per run, with the keys of RESULT_COLUMNS
-    summary = summarise(rows)           # mean, min and max over seeds per size x model
-    write_csv(out / "results.csv", RESULT_COLUMNS, rows)
-    write_plots(summary, out)           # steps_per_unit.png, sam.png, figure6.png
+    plan = Plan.build(sizes=[4, 6], seeds=[1, 2], models=["serial"],
+                      algorithms=["robomotion", "waterflow"],
+                      params=[parse_param("faults.drop=0,0.1")])
+    rows = run_sweep(plan, jobs=2)      # one row per run, in plan order, whatever ``jobs``
+    summary = summarise(plan, rows)     # mean, min and max over the seeds of each group
+    write_csv(out / "results.csv", plan.columns, rows)
+    write_plots(plan, summary, out)     # figure 6 against n, and one plot a parameter
 
-Every run is done in a fresh worker process, started when the previous one has ended:
-a row's peak memory is then that run's own (measured as ``robomotion run`` measures
-it), and a sweep never keeps more than one core busy.  Files are written to a
-temporary name beside the target and renamed into place.  Matplotlib is imported
-only by the plotting functions.
+Every run is done in a fresh worker process (spawned; at most ``jobs`` at a time): a
+row's peak memory is then that run's own, measured as ``robomotion run`` measures it.
+Rows come back in any order and are put in the plan's order, so the CSV does not
+depend on ``jobs``.  ``read_rows`` reads a results file back (``--resume``); files are
+written to a temporary name beside the target and renamed into place.
 """
 
 from __future__ import annotations
 
 import asyncio
 import csv
-import math
+import itertools
 import multiprocessing
+import multiprocessing.connection
 import signal
+import threading
+import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..output.files import atomic_path
-from .scenario import MODELS, Scenario, ScenarioError
+from ..output.plots import (
+    PAPER_ROBOMOTION,
+    SIZE_PLOTS,
+    param_plot_name,
+    write_param_plot,
+    write_size_plots,
+)
+from .scenario import ALGORITHMS, MODELS, Scenario, ScenarioError
+from .sim import BASELINE_RESULTS
+
+VIOLATION_KINDS = ("stability", "connectivity", "conservation")
 
 RESULT_COLUMNS = (
     "size",
     "modules",
+    "algorithm",
     "model",
     "seed",
     "steps",
@@ -38,16 +55,24 @@ RESULT_COLUMNS = (
     "sam",
     "actuations",
     "messages_sent",
+    "messages_per_unit",
     "messages_delivered",
     "messages_dropped",
     "moves_granted",
     "moves_denied",
     "violations",
+    *(f"{kind}_violations" for kind in VIOLATION_KINDS),
     "deadlock",
     "reached",
     "wall_seconds",
     "peak_rss_bytes",
 )
+"""The columns of ``results.csv`` without parameters; a plan's swept parameters come
+right before ``seed`` (``Plan.columns``)."""
+
+MEASURED = ("wall_seconds", "peak_rss_bytes")
+"""The columns that are measured, not determined by the seed: they differ between two
+sweeps of the same plan; every other column is the same."""
 
 SUMMARISED = (
     "steps",
@@ -55,32 +80,59 @@ SUMMARISED = (
     "sam",
     "actuations",
     "messages_sent",
+    "messages_per_unit",
     "messages_delivered",
     "messages_dropped",
     "moves_granted",
     "moves_denied",
+    "violations",
     "wall_seconds",
     "peak_rss_bytes",
 )
 """The metrics that the summary gives as mean, min and max over the seeds."""
 
+_COUNTED = ("violations", *(f"{kind}_violations" for kind in VIOLATION_KINDS))
+
 SUMMARY_COLUMNS = (
     "size",
     "modules",
+    "algorithm",
     "model",
     "runs",
     "reached",
-    "violations",
+    *_COUNTED,
     "deadlocks",
     *(f"{metric}_{stat}" for metric in SUMMARISED for stat in ("mean", "min", "max")),
 )
+"""The columns of ``summary.csv`` without parameters (``Plan.summary_columns``):
+``violations`` and the kinds are totals over the seeds."""
 
-PAPER_SERIAL = ((10**3, 12.33, 0.098), (80**3, 13.43, 0.075))
-"""The paper's serial-model figures: (modules n, time steps per unit distance, SAM rate)."""
+PAPER_SERIAL = PAPER_ROBOMOTION  # (the name of earlier releases)
+PLOTS = SIZE_PLOTS
 
 DEFAULT_SIZES = (4, 6, 8, 10)
 DEFAULT_SEEDS = (1, 2, 3)
 DEFAULT_MODELS = ("serial", "synchronous", "asynchronous")
+DEFAULT_ALGORITHMS = ("robomotion",)
+
+# Scenario keys that have options of their own in a sweep.
+GRID_KEYS = {
+    "world.size": "--sizes",
+    "world.shape": "--sizes",
+    "world.sides": "--sizes",
+    "run.seed": "--seeds",
+    "run.model": "--models",
+    "algorithm": "--algorithms",
+    "name": "",
+}
+
+_INTS = {
+    "size", "modules", "seed", "steps", "actuations", "messages_sent", "messages_delivered",
+    "messages_dropped", "moves_granted", "moves_denied", "violations", "peak_rss_bytes",
+    *(f"{kind}_violations" for kind in VIOLATION_KINDS),
+}  # fmt: skip
+_FLOATS = {"steps_per_unit", "sam", "messages_per_unit", "wall_seconds"}
+_BOOLS = {"deadlock", "reached"}
 
 
 class SweepError(ValueError):
@@ -98,9 +150,25 @@ class Run:
     seed: int
     model: str
     scenario: Scenario
+    algorithm: str = "robomotion"
+    params: tuple[tuple[str, Any], ...] = ()
 
     def describe(self) -> str:
-        return f"cube {self.size}, {self.model}, seed {self.seed}"
+        what = "" if self.algorithm == "robomotion" else f"{self.algorithm}, "
+        extra = "".join(f", {k}={v}" for k, v in self.params)
+        return f"{what}cube {self.size}, {self.model}{extra}, seed {self.seed}"
+
+    def key(self) -> tuple[str, ...]:
+        """What identifies the run in ``results.csv``, as the file writes it."""
+        return _key(
+            {"size": self.size, "algorithm": self.algorithm, "model": self.model,
+             "seed": self.seed, **dict(self.params)},
+            [k for k, _ in self.params],
+        )  # fmt: skip
+
+
+def _key(row: Mapping[str, Any], params: Sequence[str]) -> tuple[str, ...]:
+    return tuple(str(row[c]) for c in ("size", "algorithm", "model", *params, "seed"))
 
 
 @dataclass(frozen=True)
@@ -108,6 +176,43 @@ class Plan:
     """Every run of a sweep, validated before the first one starts."""
 
     runs: tuple[Run, ...]
+    params: tuple[str, ...] = ()
+    base: Scenario = field(default_factory=Scenario.default)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The columns of ``results.csv``: the parameters come before ``seed``."""
+        i = RESULT_COLUMNS.index("seed")
+        return (*RESULT_COLUMNS[:i], *self.params, *RESULT_COLUMNS[i:])
+
+    @property
+    def summary_columns(self) -> tuple[str, ...]:
+        i = SUMMARY_COLUMNS.index("runs")
+        return (*SUMMARY_COLUMNS[:i], *self.params, *SUMMARY_COLUMNS[i:])
+
+    @property
+    def groups(self) -> tuple[str, ...]:
+        """The keys of a summary group: everything but the seed."""
+        return ("size", "algorithm", "model", *self.params)
+
+    def settings(self) -> dict[str, Any]:
+        """What the rows of this plan depend on besides their own keys (for ``--resume``):
+        the base scenario without the world, seed, model and algorithm, and the
+        swept keys."""
+        header = self.base.header()
+        header.pop("name", None)
+        header.pop("description", None)
+        header.pop("world", None)
+        header.pop("algorithm", None)
+        header.pop("convex_transitions", None)
+        header["run"].pop("seed", None)
+        header["run"].pop("model", None)
+        header["run"].pop("goal", None)
+        for key in self.params:  # a swept key's base value does not matter
+            table, _, name = key.rpartition(".")
+            (header.get(table, {}) if table else header).pop(name, None)
+        return {"format": "robomotion-sweep", "version": 1, "base": header,
+                "params": list(self.params)}  # fmt: skip
 
     @classmethod
     def build(
@@ -117,16 +222,24 @@ class Plan:
         models: Iterable[str] = DEFAULT_MODELS,
         base: Scenario | None = None,
         changes: Mapping[str, Any] | None = None,
+        algorithms: Iterable[str] = DEFAULT_ALGORITHMS,
+        params: Sequence[tuple[str, Sequence[Any]]] = (),
     ) -> Plan:
-        """The runs ``sizes x seeds x models`` (sizes ascending, the rest in the given order).
+        """The runs ``sizes x algorithms x models x params x seeds``, in that order
+        (sizes ascending, the rest in the given order, repeats dropped).
 
-        ``base`` (default: the default scenario) gives everything but the world, the seed
-        and the model: faults, runtime options, limits and monitors; ``changes`` are
-        dotted scenario keys applied to it first (``{"faults.drop": 0.1}``).  Outputs of
-        the base are dropped: a sweep writes no traces.
+        ``base`` (default: the default scenario) gives everything but the world, the
+        seed, the model and the algorithm: faults, runtime options, limits and
+        monitors; ``changes`` are dotted scenario keys applied to it first
+        (``{"faults.drop": 0.1}``), and ``params`` are the swept keys with their values
+        (``[("faults.drop", [0.0, 0.1])]``).  Outputs of the base are dropped: a sweep
+        writes no traces.
         """
-        sizes, seeds, models = (_unique(v) for v in (sizes, seeds, models))
-        for option, values in (("--sizes", sizes), ("--seeds", seeds), ("--models", models)):
+        sizes, seeds, models, algorithms = (_unique(v) for v in (sizes, seeds, models, algorithms))
+        for option, values in (
+            ("--sizes", sizes), ("--seeds", seeds), ("--models", models),
+            ("--algorithms", algorithms),
+        ):  # fmt: skip
             if not values:
                 raise SweepError(f"{option}: give at least one value")
         for size in sizes:
@@ -138,25 +251,43 @@ class Plan:
         for model in models:
             if model not in MODELS:
                 raise SweepError(f"--models: must be among {', '.join(MODELS)}, got {model!r}")
+        for algorithm in algorithms:
+            if algorithm not in ALGORITHMS:
+                raise SweepError(
+                    f"--algorithms: must be among {', '.join(ALGORITHMS)}, got {algorithm!r}"
+                )
         base = base or Scenario.default()
         try:
             base = base.override({**(changes or {}), "output.trace": None, "output.json": None})
         except ScenarioError as e:
             raise SweepError(str(e)) from None
+        keys = [key for key, _ in params]
+        for key, values in params:
+            if keys.count(key) > 1:
+                raise SweepError(f"--param {key}: given twice; give its values once")
+            if not values:
+                raise SweepError(f"--param {key}: give at least one value")
+        grid = [[(key, v) for v in _unique(values)] for key, values in params]
         runs = []
         for size in sorted(sizes):
-            for model in models:
-                for seed in seeds:
-                    s = base.override(
-                        {
-                            "name": f"sweep cube{size} {model} seed{seed}",
-                            "world.size": size,
-                            "run.seed": seed,
-                            "run.model": model,
-                        }
-                    )
-                    runs.append(Run(size, seed, model, s))
-        return cls(tuple(runs))
+            for algorithm in algorithms:
+                for model in models:
+                    for combo in itertools.product(*grid):
+                        for seed in seeds:
+                            this = {
+                                "name": f"sweep {algorithm} cube{size} {model} seed{seed}",
+                                "algorithm": algorithm,
+                                "world.size": size,
+                                "run.seed": seed,
+                                "run.model": model,
+                                **dict(combo),
+                            }
+                            try:
+                                s = base.override(this, "--param")
+                            except ScenarioError as e:
+                                raise SweepError(str(e)) from None
+                            runs.append(Run(size, seed, model, s, algorithm, combo))
+        return cls(tuple(runs), tuple(keys), base)
 
 
 def parse_ints(text: str, option: str) -> list[int]:
@@ -178,6 +309,73 @@ def parse_names(text: str) -> list[str]:
     return [part.strip() for part in text.split(",") if part.strip()]
 
 
+def parse_param(text: str, base: Scenario | None = None) -> tuple[str, list[Any]]:
+    """``"faults.drop=0,0.1,0.5"`` as ``("faults.drop", [0.0, 0.1, 0.5])``.
+
+    Each value is read as a TOML value (a number, ``true``, a ``[list]``; anything else
+    is a string) and checked against the scenario: an integer where the key wants a
+    number becomes a float.  ``SweepError`` names the key and the value at fault."""
+    key, eq, values = text.partition("=")
+    key = key.strip()
+    if not eq or not key:
+        raise SweepError(f"--param: expected KEY=V1,V2,... such as faults.drop=0,0.1, got {text!r}")
+    if key in GRID_KEYS:
+        own = GRID_KEYS[key]
+        raise SweepError(
+            f"--param {key}: " + (f"use {own} for it" if own else "a sweep names its runs itself")
+        )
+    if key.startswith("output."):
+        raise SweepError(f"--param {key}: a sweep writes no traces or metrics files per run")
+    base = base or Scenario.default()
+    parsed = []
+    for part in _split_values(values):
+        value = _toml_value(part)
+        try:
+            s = base.override({key: value}, "--param")
+        except ScenarioError as e:
+            number = isinstance(value, int) and not isinstance(value, bool)
+            try:
+                if not number:
+                    raise
+                s = base.override({key: float(value)}, "--param")
+            except ScenarioError:
+                raise SweepError(str(e)) from None
+        parsed.append(_lookup(s.model_dump(by_alias=True), key))  # as the scenario holds it
+    if any(isinstance(v, list) for v in parsed):
+        parsed = [tuple(v) if isinstance(v, list) else v for v in parsed]  # (hashable)
+    if not parsed:
+        raise SweepError(f"--param {key}: give at least one value after '='")
+    return key, parsed
+
+
+def _lookup(data: Mapping[str, Any], key: str) -> Any:
+    for part in key.split("."):
+        data = data[part]
+    return data
+
+
+def _split_values(text: str) -> list[str]:
+    """Split at the commas outside brackets: ``[0.05,0.5],[0,1]`` is two values."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return [p.strip() for p in parts if p.strip()]
+
+
+def _toml_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
 def _unique(values: Iterable[Any]) -> list[Any]:
     return list(dict.fromkeys(values))
 
@@ -185,57 +383,102 @@ def _unique(values: Iterable[Any]) -> list[Any]:
 # -- running ----------------------------------------------------------------------------------
 
 
-def run_sweep(
-    plan: Plan,
-    on_start: Callable[[int, Run], None] | None = None,
-    on_row: Callable[[list[dict[str, Any]]], None] | None = None,
-) -> list[dict[str, Any]]:
-    """Run the plan, one run at a time, each in a fresh worker process; return the rows.
-
-    ``on_start(i, run)`` is called before run ``i``, and ``on_row(rows so far)`` after
-    each run (to save results as they come, for instance).  A run that fails raises
-    ``RunError``; an interrupt stops the worker and is raised again.
-    """
-    rows: list[dict[str, Any]] = []
-    for i, run in enumerate(plan.runs):
-        if on_start is not None:
-            on_start(i, run)
-        try:
-            metrics = _in_worker(run.scenario)
-        except RunError as e:
-            raise RunError(f"{run.describe()}: the run failed: {e}") from None
-        rows.append(result_row(run, metrics))
-        if on_row is not None:
-            on_row(rows)
-    return rows
-
-
 class RunError(Exception):
     """A run of the sweep that ended with an error instead of metrics."""
 
 
-def _in_worker(scenario: Scenario) -> dict[str, Any]:
-    """The metrics of one run of ``scenario``, done in a fresh (spawned) process."""
+def run_sweep(
+    plan: Plan,
+    jobs: int = 1,
+    done: Mapping[tuple[str, ...], Mapping[str, Any]] | None = None,
+    on_start: Callable[[int, list[Run]], None] | None = None,
+    on_row: Callable[[list[dict[str, Any]]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the plan, at most ``jobs`` runs at a time, each in a fresh worker process;
+    return the rows in the plan's order.
+
+    ``done`` maps the keys of runs already finished (``Run.key``) to their rows: those
+    runs are not run again.  ``on_start(finished, running)`` is called whenever a run
+    starts, and ``on_row(rows so far, in plan order)`` after each run ends (to save
+    results as they come).  A run that fails raises ``RunError``; an interrupt stops
+    every worker and is raised again.
+    """
+    if jobs < 1:
+        raise SweepError(f"--jobs: must be at least 1, got {jobs}")
+    runs = plan.runs
+    rows: dict[int, dict[str, Any]] = {}
+    for i, run in enumerate(runs):
+        if done is not None and run.key() in done:
+            rows[i] = {**done[run.key()], **dict(run.params)}
+    todo = [i for i in range(len(runs)) if i not in rows]
+    todo.reverse()  # popped from the end: in plan order
     spawn = multiprocessing.get_context("spawn")
+    running: dict[Any, tuple[int, Any]] = {}
+    try:
+        while todo or running:
+            while todo and len(running) < jobs:
+                i = todo.pop()
+                running[_start(spawn, runs[i].scenario)] = (i, None)
+                if on_start is not None:
+                    on_start(len(rows), [runs[j] for j, _ in running.values()])
+            for conn in multiprocessing.connection.wait(list(running)):
+                i, _ = running.pop(conn)
+                try:
+                    metrics = _finish(conn)
+                except RunError as e:
+                    raise RunError(f"{runs[i].describe()}: the run failed: {e}") from None
+                rows[i] = result_row(plan, runs[i], metrics)
+                if on_row is not None:
+                    on_row([rows[j] for j in sorted(rows)])
+    finally:
+        for conn in running:  # an interrupt or a failure: stop the others too
+            _stop(conn)
+    return [rows[i] for i in range(len(runs))]
+
+
+_WORKERS: dict[Any, Any] = {}  # receiving end of the pipe -> its worker process
+
+
+def _start(spawn: Any, scenario: Scenario) -> Any:
+    """Start a worker for one run; return the end of the pipe its result comes on."""
     receive, send = spawn.Pipe(duplex=False)
     worker = spawn.Process(target=_worker, args=(scenario, send), daemon=True)
-    worker.start()
-    send.close()
+    # The worker ignores Ctrl-C from its first instruction on (it is the sweep's to
+    # handle): a spawned interpreter keeps SIGINT ignored if it starts so.
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        status, value = receive.recv()
+        worker.start()
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+    send.close()
+    _WORKERS[receive] = worker
+    return receive
+
+
+def _finish(conn: Any) -> dict[str, Any]:
+    """The metrics a worker sent, once it has ended."""
+    worker = _WORKERS.pop(conn)
+    try:
+        status, value = conn.recv()
     except EOFError:
         worker.join()
         raise RunError(f"the worker process died (exit code {worker.exitcode})") from None
-    except BaseException:  # an interrupt: the worker ignores it, so stop it here
-        worker.terminate()
-        worker.join()
-        raise
     finally:
-        receive.close()
+        conn.close()
     worker.join()
     if status != "ok":
         raise RunError(value)
     return value
+
+
+def _stop(conn: Any) -> None:
+    worker = _WORKERS.pop(conn, None)
+    if worker is not None:
+        worker.terminate()
+        worker.join()
+    conn.close()
 
 
 def _worker(scenario: Scenario, send: Any) -> None:
@@ -249,47 +492,152 @@ def _worker(scenario: Scenario, send: Any) -> None:
         send.close()
 
 
-def result_row(run: Run, metrics: Mapping[str, Any]) -> dict[str, Any]:
+def result_row(plan: Plan, run: Run, metrics: Mapping[str, Any]) -> dict[str, Any]:
     """The row of ``results.csv`` for one run."""
-    row = {"size": run.size, "model": run.model, "seed": run.seed}
-    for column in RESULT_COLUMNS:
+    kinds = metrics.get("violations_by_kind", {})
+    goal = metrics.get("goal") or run.scenario.goal
+    row: dict[str, Any] = {
+        "size": run.size,
+        "algorithm": run.algorithm,
+        "model": run.model,
+        "seed": run.seed,
+        **dict(run.params),
+        "messages_per_unit": metrics["messages_sent"] / goal,
+        **{f"{kind}_violations": kinds.get(kind, 0) for kind in VIOLATION_KINDS},
+    }
+    for column in plan.columns:
         if column not in row:
             row[column] = metrics[column]
-    return {column: row[column] for column in RESULT_COLUMNS}
+    return {column: row[column] for column in plan.columns}
+
+
+def row_succeeded(row: Mapping[str, Any]) -> bool:
+    """The run reached its goal with no deadlock and no violation; for a baseline,
+    stability violations are counted, not failed (``sim.succeeded``)."""
+    if not row["reached"] or row["deadlock"]:
+        return False
+    if row["algorithm"] == "robomotion":
+        return row["violations"] == 0
+    return all(row[f"{k}_violations"] == 0 for k in VIOLATION_KINDS if k not in BASELINE_RESULTS)
 
 
 def succeeded(rows: Iterable[Mapping[str, Any]]) -> bool:
-    """Whether every run reached its goal with no violation and no deadlock."""
-    return all(r["reached"] and r["violations"] == 0 and not r["deadlock"] for r in rows)
+    """Whether every run succeeded (``row_succeeded``)."""
+    return all(row_succeeded(r) for r in rows)
 
 
-def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One row per size x model: the number of runs, how many reached the goal, the
-    violations and deadlocks in all, and the mean, min and max of ``SUMMARISED``."""
-    groups: dict[tuple[int, str], list[Mapping[str, Any]]] = {}
+# -- reading a results file back --------------------------------------------------------------
+
+
+def read_rows(path: Path, plan: Plan) -> dict[tuple[str, ...], dict[str, Any]]:
+    """The rows of a ``results.csv`` written for ``plan`` (same columns), by run key.
+
+    ``SweepError`` if the file is not such a file: it was made by another kind of sweep."""
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            columns = tuple(reader.fieldnames or ())
+            if columns != plan.columns:
+                raise SweepError(
+                    f"--resume: {path} has the columns of another sweep "
+                    f"({', '.join(columns) or 'none'}); expected {', '.join(plan.columns)}"
+                )
+            rows = {}
+            for n, raw in enumerate(reader, start=2):
+                if None in raw or any(v is None for v in raw.values()):
+                    raise SweepError(f"--resume: {path}:{n}: not a complete row")
+                row = _typed(plan.columns, raw, f"{path}:{n}")
+                rows[_key(row, plan.params)] = row
+            return rows
+    except UnicodeDecodeError as e:
+        raise SweepError(f"--resume: {path}: not UTF-8 text: {e}") from None
+    except csv.Error as e:
+        raise SweepError(f"--resume: {path}: not a CSV file: {e}") from None
+
+
+def _typed(columns: Sequence[str], raw: Mapping[str, str], where: str) -> dict[str, Any]:
+    """A row with its values as the sweep makes them (CSV gives strings; the values of
+    parameters stay strings until ``run_sweep`` puts the plan's own in their place)."""
+    row: dict[str, Any] = {}
+    try:
+        for column in columns:
+            v = raw[column]
+            if not isinstance(v, str):
+                row[column] = v
+            elif column in _INTS:
+                row[column] = int(v)
+            elif column in _FLOATS:
+                row[column] = float(v) if v not in ("", "None") else None
+            elif column in _BOOLS:
+                if v not in ("True", "False"):
+                    raise ValueError(f"{column}: expected True or False, got {v!r}")
+                row[column] = v == "True"
+            else:
+                row[column] = v
+    except (KeyError, ValueError) as e:
+        raise SweepError(f"--resume: {where}: not a row of this sweep: {e}") from None
+    return row
+
+
+# -- summaries --------------------------------------------------------------------------------
+
+
+def summarise(plan: Plan, rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One row per group of seeds (size, algorithm, model, parameters), sizes
+    ascending, the rest in the rows' order: the number of runs, how many reached the
+    goal, the violations (of each kind) and deadlocks in all, and the mean, min and
+    max of ``SUMMARISED``."""
+    keys = plan.groups
+    groups: dict[tuple[str, ...], list[Mapping[str, Any]]] = {}
     for r in rows:
-        groups.setdefault((r["size"], r["model"]), []).append(r)
-    order = {model: i for i, model in enumerate(_unique(r["model"] for r in rows))}
+        groups.setdefault(tuple(str(r[k]) for k in keys), []).append(r)
     summary = []
-    for (size, model), group in sorted(groups.items(), key=lambda g: (g[0][0], order[g[0][1]])):
-        s: dict[str, Any] = {
-            "size": size,
-            "modules": group[0]["modules"],
-            "model": model,
-            "runs": len(group),
-            "reached": sum(bool(r["reached"]) for r in group),
-            "violations": sum(r["violations"] for r in group),
-            "deadlocks": sum(bool(r["deadlock"]) for r in group),
-        }
+    for group in groups.values():
+        first = group[0]
+        s: dict[str, Any] = {k: first[k] for k in keys}
+        s["modules"] = first["modules"]
+        s["runs"] = len(group)
+        s["reached"] = sum(bool(r["reached"]) for r in group)
+        for column in _COUNTED:
+            s[column] = sum(r.get(column, 0) for r in group)
+        s["deadlocks"] = sum(bool(r["deadlock"]) for r in group)
         for metric in SUMMARISED:
-            values = [r[metric] for r in group if r[metric] is not None]
+            values = [r[metric] for r in group if r.get(metric) is not None]
             s[f"{metric}_mean"] = sum(values) / len(values) if values else None
             s[f"{metric}_min"] = min(values) if values else None
             s[f"{metric}_max"] = max(values) if values else None
-        summary.append(s)
+        summary.append({c: s.get(c) for c in plan.summary_columns})
+    summary.sort(key=lambda s: s["size"])  # (stable: the rest keep the plan's order)
     return summary
 
 
+def growth(summary: Sequence[Mapping[str, Any]], plan: Plan) -> list[dict[str, Any]]:
+    """For each line of figure 6 with three sizes or more: the least-squares line of
+    the mean steps per unit distance against the cube side ``n^(1/3)``, and how well
+    it fits (``r2``, 1 for a perfect line)."""
+    lines: dict[tuple[str, ...], list[tuple[float, float]]] = {}
+    others = [k for k in plan.groups if k != "size"]
+    for s in summary:
+        if s["steps_per_unit_mean"] is not None:
+            key = tuple(str(s[k]) for k in others)
+            lines.setdefault(key, []).append((float(s["size"]), s["steps_per_unit_mean"]))
+    out = []
+    for key, points in lines.items():
+        if len(points) < 3:
+            continue
+        n = len(points)
+        mx = sum(p[0] for p in points) / n
+        my = sum(p[1] for p in points) / n
+        sxx = sum((p[0] - mx) ** 2 for p in points)
+        sxy = sum((p[0] - mx) * (p[1] - my) for p in points)
+        syy = sum((p[1] - my) ** 2 for p in points)
+        slope = sxy / sxx
+        r2 = (sxy * sxy / (sxx * syy)) if syy > 0 else 1.0
+        out.append(
+            {**dict(zip(others, key, strict=True)), "sizes": n, "slope": slope,
+             "intercept": my - slope * mx, "r2": r2}
+        )  # fmt: skip
+    return out
 
 
 def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> None:
@@ -300,150 +648,66 @@ def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Mapping[str, An
         writer.writerows(rows)
 
 
-# -- plots ------------------------------------------------------------------------------------
-
-PLOTS = ("steps_per_unit.png", "sam.png", "figure6.png")
-
-_MODEL_STYLE = {
-    "serial": ("#1f77b4", "o"),
-    "synchronous": ("#ff7f0e", "s"),
-    "asynchronous": ("#2ca02c", "^"),
-    "wallclock": ("#d62728", "v"),
-}
-_PANELS = {
-    "steps_per_unit": ("time steps per unit distance", 1.0, "{:.2f}"),
-    "sam": ("SAM rate (%)", 100.0, "{:.1f}%"),
-}
-
-
-def write_plots(summary: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
-    """``steps_per_unit.png``, ``sam.png`` and ``figure6.png`` (the two side by side, as
-    the paper's figure 6) in ``out``; returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
-    seeds = max((s["runs"] for s in summary), default=0)
-    note = f"mean over {seeds} seed{'s' if seeds != 1 else ''}, bars from min to max"
-    titles = {"steps_per_unit": "time steps per unit distance", "sam": "SAM rate"}
-    written = []
-    for metric, title in titles.items():
-        fig, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
-        _panel(ax, summary, metric)
-        ax.set_title(f"Robomotion cube test: {title}\n({note})", fontsize=11)
-        written.append(_save(fig, out / f"{metric}.png"))
-        plt.close(fig)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), layout="constrained")
-    for ax, (metric, title) in zip(axes, titles.items(), strict=True):
-        _panel(ax, summary, metric)
-        ax.set_title(title[0].upper() + title[1:])
-    fig.suptitle(f"Robomotion cube test as in Slee and Reif's figure 6 ({note})", fontweight="bold")
-    written.append(_save(fig, out / "figure6.png"))
-    plt.close(fig)
+def write_plots(plan: Plan, summary: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
+    """Figure 6 against n (``steps_per_unit.png``, ``sam.png``, ``figure6.png``), and
+    for the size and every swept parameter with two values or more a plot against it
+    (``param-size.png``, ``param-KEY.png``); returns their paths."""
+    lines = [k for k in plan.groups if k != "size"]
+    written = write_size_plots(summary, out, lines)
+    for key in plan_plots(plan, summary):
+        others = [k for k in plan.groups if k != key]
+        written.append(write_param_plot(summary, key, others, out))
     return written
 
 
-def _panel(ax: Any, summary: Sequence[Mapping[str, Any]], metric: str) -> None:
-    """One metric against the number of modules: a line per model, min-max error bars."""
-    label, scale, fmt = _PANELS[metric]
-    models = _unique(s["model"] for s in summary)
-    for model in models:
-        points = sorted(
-            (s["modules"], s[f"{metric}_mean"], s[f"{metric}_min"], s[f"{metric}_max"])
-            for s in summary
-            if s["model"] == model and s[f"{metric}_mean"] is not None
-        )
-        if not points:
-            continue
-        n = [p[0] for p in points]
-        mean = [p[1] * scale for p in points]
-        below = [(p[1] - p[2]) * scale for p in points]
-        above = [(p[3] - p[1]) * scale for p in points]
-        colour, marker = _MODEL_STYLE.get(model, ("#7f7f7f", "D"))
-        ax.errorbar(
-            n,
-            mean,
-            yerr=[below, above],
-            color=colour,
-            marker=marker,
-            markersize=5,
-            capsize=3,
-            linewidth=1.6,
-            label=f"{model} (this simulator)",
-        )
-    paper_n = [p[0] for p in PAPER_SERIAL]
-    paper_v = [(p[1] if metric == "steps_per_unit" else p[2]) * scale for p in PAPER_SERIAL]
-    ax.plot(
-        paper_n,
-        paper_v,
-        color="black",
-        linestyle=":",
-        marker="*",
-        markersize=11,
-        linewidth=1.2,
-        label="paper (serial)",
-        zorder=5,
-    )
-    for i, (x, y) in enumerate(zip(paper_n, paper_v, strict=True)):
-        right = i == len(paper_n) - 1  # the last label goes left of its point, inside the axes
-        ax.annotate(
-            f"paper: {fmt.format(y)}",
-            (x, y),
-            textcoords="offset points",
-            xytext=(-7 if right else 7, -16),
-            ha="right" if right else "left",
-            fontsize=8,
-            bbox={
-                "boxstyle": "round,pad=0.2",
-                "facecolor": "white",
-                "edgecolor": "none",
-                "alpha": 0.8,
-            },
-            zorder=6,
-        )
-    ax.set_xscale("log")
-    sides = sorted({round(s["modules"] ** (1 / 3)) for s in summary} | {10, 80})
-    ticks = [side**3 for side in sides]
-    labels, last = [], 0.0
-    for side in sides:  # label a tick only if it is clear of the last label
-        far = math.log10(side**3 / last) > 0.25 if last else True
-        labels.append(f"${side}^3$" if far else "")
-        last = side**3 if far else last
-    ax.set_xticks(ticks, labels)
-    ax.minorticks_off()
-    ax.set_xlim(min(ticks) / 1.6, max(ticks) * 1.6)
-    ax.set_xlabel("modules in the robot, n")
-    ax.set_ylabel(label)
-    lo, hi = ax.get_ylim()
-    ax.set_ylim(0, hi * 1.12)
-    ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+def plan_plots(plan: Plan, summary: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The keys that get a plot of their own: the size and the swept parameters, each
+    with two values or more in ``summary``."""
+    return [k for k in ("size", *plan.params) if len({str(s[k]) for s in summary}) > 1]
 
 
-def _save(fig: Any, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    return path
+def output_names(plan: Plan) -> list[str]:
+    """Every file a sweep of ``plan`` may write in its directory."""
+    return ["results.csv", "summary.csv", "sweep.json", *SIZE_PLOTS,
+            *(param_plot_name(k) for k in ("size", *plan.params))]  # fmt: skip
+
+
+def stale_outputs(directory: Path) -> list[Path]:
+    """Files an earlier sweep may have left in ``directory``: its summary, its plots
+    (``param-*.png`` included) and its results."""
+    names = ["results.csv", "summary.csv", "sweep.json", *SIZE_PLOTS]
+    found = [directory / n for n in names if (directory / n).is_file()]
+    found += sorted(p for p in directory.glob("param-*.png") if p.is_file())
+    return found
 
 
 __all__ = [
+    "DEFAULT_ALGORITHMS",
     "DEFAULT_MODELS",
     "DEFAULT_SEEDS",
     "DEFAULT_SIZES",
+    "MEASURED",
     "PAPER_SERIAL",
     "PLOTS",
     "RESULT_COLUMNS",
     "SUMMARY_COLUMNS",
+    "VIOLATION_KINDS",
     "Plan",
     "Run",
     "RunError",
     "SweepError",
     "atomic_path",
+    "growth",
+    "output_names",
     "parse_ints",
     "parse_names",
+    "parse_param",
+    "plan_plots",
+    "read_rows",
     "result_row",
+    "row_succeeded",
     "run_sweep",
+    "stale_outputs",
     "succeeded",
     "summarise",
     "write_csv",
