@@ -37,6 +37,11 @@ from .interrupt import StopOnSignal
 LISTED = 10  # violations listed in the summary
 
 
+class Algorithm(StrEnum):
+    robomotion = "robomotion"
+    waterflow = "waterflow"
+
+
 class Model(StrEnum):
     serial = "serial"
     synchronous = "synchronous"
@@ -55,6 +60,9 @@ def run(
         typer.Argument(help="Scenario file (TOML, see configs/); default: a cube of side 6."),
     ] = None,
     seed: Annotated[int | None, typer.Option(help="Random seed (run.seed).")] = None,
+    algorithm: Annotated[
+        Algorithm | None, typer.Option(help="robomotion, or the waterflow baseline (algorithm).")
+    ] = None,
     model: Annotated[Model | None, typer.Option(help="Execution model (run.model).")] = None,
     size: Annotated[
         int | None, typer.Option(help="Run a cube of this side instead (goal: size - 1).")
@@ -134,6 +142,7 @@ def _run(
         key: value
         for key, value in (
             ("run.seed", seed),
+            ("algorithm", algorithm.value if algorithm is not None else None),
             ("run.model", model.value if model is not None else None),
             ("world.size", size),
             ("faults.drop", drop_rate),
@@ -270,6 +279,7 @@ def _scenario(path: Path | None) -> Scenario:
 
 _OPTIONS = {
     "run.seed": "--seed",
+    "algorithm": "--algorithm",
     "run.model": "--model",
     "world.size": "--size",
     "faults.drop": "--drop-rate",
@@ -287,7 +297,9 @@ def _with_options(message: str) -> str:
 
 
 def _succeeded(result: dict[str, Any]) -> bool:
-    return bool(result["reached"]) and result["violations"] == 0 and not result["deadlock"]
+    from robomotion_actors.runs.sim import succeeded  # (loads the runtime)
+
+    return succeeded(result)  # a baseline's stability violations are its result
 
 
 def _result(s: Scenario, outcome: Any) -> dict[str, Any]:
@@ -336,7 +348,7 @@ def _summary(
     console: Console = out,
 ) -> None:
     ok = _succeeded(m)
-    caption = "reached the goal, no violation, no deadlock" if ok else "FAILED"
+    caption = _caption(ok, m)
     if outcome.interrupted:
         caption = f"INTERRUPTED at step {m['steps']}: the figures so far"
     table = Table(
@@ -404,6 +416,14 @@ def _summary(
         console.print(_violations_table(outcome.violations))
     if outcome.deadlock:
         console.print(_stuck_table(outcome.deadlock))
+
+
+def _caption(ok: bool, m: dict[str, Any]) -> str:
+    if not ok:
+        return "FAILED"
+    if m["violations"]:
+        return "reached the goal, no deadlock; stability violations: the baseline's result"
+    return "reached the goal, no violation, no deadlock"
 
 
 def _deadlock_text(deadlock: dict[str, Any] | None) -> str:
