@@ -116,6 +116,7 @@ def _run(
     stop: StopOnSignal,
     scenario: Path | None,
     seed: int | None,
+    algorithm: Algorithm | None,
     model: Model | None,
     size: int | None,
     drop_rate: float | None,

@@ -196,11 +196,15 @@ def disconnecting_trace(path: Path, algorithm: str, every: int, claimed: int) ->
 def test_a_baselines_violations_verify_when_counted_as_its_monitors_sampled(
     tmp_path: Path,
 ) -> None:
-    """Waterflow's violations are a result: with monitors every 2 steps, steps 2 and 4."""
+    """Waterflow's violations are counted as its monitors sampled them (every 2 steps:
+    steps 2 and 4); its figures agree. A baseline's stability violations are a result,
+    but a robot that comes apart is not: this one is not ok, as its run was not."""
     summary = verify_trace(disconnecting_trace(tmp_path / "w.jsonl", "waterflow", 2, 2))
-    assert summary["ok"], summary
+    assert summary["metrics_mismatch"] == [], summary
+    assert summary["illegal_count"] == 0
     assert summary["violations"]["connectivity"] == 4  # steps 2..5, replayed every step
     assert summary["recomputed"]["violations"] == 2
+    assert not summary["ok"]
 
 
 def test_a_baselines_violation_count_that_disagrees_fails(tmp_path: Path) -> None:
@@ -410,5 +414,6 @@ def test_a_run_that_moved_after_its_last_sample_is_checked_once_more_at_its_end(
                   "sam": 1 / 15, "moves_granted": 1, "modules": 3, "goal": 100,
                   "violations": 1, "violations_by_kind": {"connectivity": 1}})  # fmt: skip
     summary = verify_trace(path)
-    assert summary["ok"], summary
+    assert summary["metrics_mismatch"] == [], summary
     assert summary["recomputed"]["violations_by_kind"] == {"connectivity": 1}
+    assert not summary["ok"]  # counted right, but a baseline that comes apart fails

@@ -34,6 +34,12 @@ class Expectations:
         """A baseline's violations are counted, not failed (SPEC 3); Robomotion has none."""
         return self.algorithm != "robomotion"
 
+    def allows(self, kind: str) -> bool:
+        """May a run of this algorithm have violations of ``kind`` and still be a result?
+        A baseline's stability violations are its result (how often a gravity-blind flow
+        breaks the force limit); a robot that falls apart or loses modules is not."""
+        return self.violations_allowed and kind == "stability"
+
     def progress(self, sum_x: int, start_sum_x: int) -> int:
         """Distance travelled times ``n`` (an integer, so "reached" is exact)."""
         return sum_x - start_sum_x

@@ -211,8 +211,9 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
     ``violations``) are those of the steps its monitors sampled: step 0, every
     ``monitor_every``-th step, the step the goal was reached, and the last step if
     it moved since the last sample.  A Robomotion trace with any violation is not
-    ``ok``; a baseline's (``algorithm`` other than ``robomotion``) must only count
-    them right.
+    ``ok``; a baseline's (``algorithm`` other than ``robomotion``) stability
+    violations are its result and must only be counted right, but connectivity and
+    conservation violations make it not ``ok`` (as they fail its run).
     """
     name = os.fspath(path)
     records = numbered_records(name)
@@ -343,7 +344,7 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
             }
         )
     mismatch += _ending_mismatches(metrics, scenario, complete, reached_at, steps_total, last_moved)
-    violated = any(counts.values()) and not expect.violations_allowed
+    violated = any(v for kind, v in counts.items() if v and not expect.allows(kind))
     return {
         "ok": not illegal_count and not violated and not mismatch,
         "complete": complete,
