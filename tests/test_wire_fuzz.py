@@ -91,6 +91,38 @@ def test_a_stream_of_hostile_frames_costs_no_memory() -> None:
     assert after - before < 64 * 1024
 
 
+def test_the_in_process_transport_keeps_no_memory_of_hostile_frames() -> None:
+    """20000 hostile frames into the transport, due now and later, all released: memory
+    as after the warm-up, nothing in flight, every frame counted."""
+    transport = InProcessTransport(encode=True, max_frame=SMALL_FRAME)
+    delivered = []
+    transport.bind(lambda src, stamp, dest, face, env: delivered.append(env[1]))
+    transport.attach(N_MODULES)
+    warm, more = MEMORY_CASES
+    stream = cases(4, warm + more)
+
+    def feed(part: list) -> None:
+        for i, case in enumerate(part):
+            transport.receive(0, 0, case.dest, i % 6, case.frame, transport.now + i % 3)
+            if i % 50 == 49:
+                transport.release(transport.now + 1)
+        transport.release(transport.now + 3)
+
+    tracemalloc.start()
+    try:
+        feed(stream[:warm])
+        delivered.clear()
+        before, _ = tracemalloc.get_traced_memory()
+        feed(stream[warm:])
+        delivered.clear()
+        after, _ = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert transport.in_flight == 0
+    assert transport.wire_counts["frames"] == warm + more
+    assert after - before < 64 * 1024
+
+
 async def drive(model: str, fuzz: bool, seed: int = 5) -> tuple[list, InProcessTransport]:
     """A cube of side 4 with the encoding in-process transport, for RUN_STEPS steps;
     with ``fuzz``, FRAMES_PER_STEP hostile frames arrive at every step."""
