@@ -336,3 +336,13 @@ def test_the_figures_of_a_reversal_are_measured_from_the_run():
     assert 1 <= f["acknowledged"] <= f["all_reversed"] <= 20
     assert 0 <= f["turned"] <= 20 and f["backward_speed"] > 0.6 * f["forward_speed"]
     assert f["full_effect"] < 60
+
+
+def test_a_run_of_the_reversal_sweep_passes_and_says_why_it_would_not():
+    """One run of ``python -m robomotion_actors.runs.steering --sweep``: three requests in quick
+    succession under message loss, controller loss and a broadcast reach of 0.3."""
+    from robomotion_actors.runs.steering import sweep_run
+
+    r = sweep_run(4, 1, "controller", "burst", "serial")
+    assert r["ok"], r
+    assert r["violations"] == 0 and not r["deadlock"] and r["last_60_steps"] >= 0.5

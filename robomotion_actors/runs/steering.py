@@ -14,6 +14,14 @@ For one reversal requested at step ``at`` of a cube run:
   from step ``at + full_effect`` on would be where it is at ``T``.
 
     python -m robomotion_actors.runs.steering --side 8 --drop 0.3
+
+and a robustness sweep of reversals (``--sweep``): every combination of the sides, seeds,
+faults (none; drop 0.3; every fault of the suite; drop 0.3 with controller loss 0.5 and reach
+0.3), request schedules (one at step 40; two at 30 and 60; three at 12, 14 and 16) and the
+three reproducible models; a run passes with no violation, no deadlock, a front skew of at most
+1 and, over its last 60 steps, at least half a unit travelled the way the last request says.
+
+    python -m robomotion_actors.runs.steering --sweep --sides 4,6 --seeds 3
 """
 
 from __future__ import annotations
@@ -89,6 +97,46 @@ def reversal_effect(
     }
 
 
+EVERY_FAULT = Faults(drop=0.3, duplicate=0.1, delay_max=3, skip_turn=0.2, move_delay_max=3)
+SWEEP_FAULTS = {
+    "none": (Faults(), 1.0),
+    "drop": (Faults(drop=0.3), 1.0),
+    "every": (EVERY_FAULT, 1.0),
+    "controller": (Faults(drop=0.3, controller_drop=0.5), 0.3),
+}
+SCHEDULES = {"one": (40,), "two": (30, 60), "burst": (12, 14, 16)}
+MODELS = ("serial", "synchronous", "asynchronous")
+
+
+def sweep_run(side: int, seed: int, faults: str, schedule: str, model: str) -> dict[str, Any]:
+    """One run of the sweep, and whether it passed."""
+    f, reach = SWEEP_FAULTS[faults]
+    at = SCHEDULES[schedule]
+    steps = 400 if faults == "every" else 250
+    track = [0.0]
+    sim = Simulation(
+        cube(side),
+        model=model,
+        seed=seed,
+        goal=None,
+        max_steps=steps,
+        faults=f,
+        control=[("reverse", t, None) for t in at],
+        controller_options={"reach": reach},
+        watchdog=150,
+        progress=lambda t, d: track.append(d),
+    )
+    m = asyncio.run(sim.run()).metrics
+    way = -1 if len(at) % 2 else 1
+    last = (track[-1] - track[-61]) * way
+    ok = m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1 and last >= 0.5
+    return {
+        "side": side, "seed": seed, "faults": faults, "schedule": schedule, "model": model,
+        "ok": ok, "violations": m["violations"], "deadlock": m["deadlock"],
+        "front_skew": m["front_skew"], "last_60_steps": round(last, 2),
+    }  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--side", type=int, default=8)
@@ -98,7 +146,24 @@ def main() -> None:
     p.add_argument("--at", type=int, default=60)
     p.add_argument("--reach", type=float, default=1.0)
     p.add_argument("--controller-drop", type=float, default=0.0)
+    p.add_argument("--sweep", action="store_true", help="the robustness sweep instead")
+    p.add_argument("--sides", default="4,6", help="sweep: sides, comma-separated")
+    p.add_argument("--first-seed", type=int, default=1, help="sweep: seeds first .. --seeds")
     args = p.parse_args()
+    if args.sweep:
+        runs = failed = 0
+        for side in (int(v) for v in args.sides.split(",")):
+            for seed in range(args.first_seed, args.seeds + 1):
+                for faults in SWEEP_FAULTS:
+                    for schedule in SCHEDULES:
+                        for model in MODELS:
+                            r = sweep_run(side, seed, faults, schedule, model)
+                            runs += 1
+                            if not r["ok"]:
+                                failed += 1
+                                print(json.dumps(r), flush=True)
+        print(json.dumps({"runs": runs, "failed": failed}))
+        return
     for seed in range(1, args.seeds + 1):
         figures = reversal_effect(
             args.side,
