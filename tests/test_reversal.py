@@ -346,3 +346,18 @@ def test_a_run_of_the_reversal_sweep_passes_and_says_why_it_would_not():
     r = sweep_run(4, 1, "controller", "burst", "serial")
     assert r["ok"], r
     assert r["violations"] == 0 and not r["deadlock"] and r["last_60_steps"] >= 0.5
+
+
+def test_a_reversed_run_gives_the_same_trace_for_the_same_seed(model, simulate, tmp_path):
+    """SPEC 4: with requests, message loss, controller loss and a broadcast reach of 0.5, two
+    runs of the same seed write the same trace, byte for byte."""
+    traces = []
+    for k in range(2):
+        path = tmp_path / f"run{k}.jsonl"
+        simulate(
+            cube(4), model=model, seed=5, goal=None, max_steps=120,
+            faults=Faults(drop=0.3, controller_drop=0.5), control=[("reverse", 20, None)],
+            controller_options={"reach": 0.5}, trace_path=str(path),
+        )  # fmt: skip
+        traces.append(path.read_bytes())
+    assert traces[0] == traces[1]
