@@ -12,6 +12,7 @@ import typer
 from rich.console import Console
 
 from robomotion_actors.output.files import atomic_path, file_kind
+from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
 
 USAGE = 2  # bad input: a missing or invalid file, a bad option value
 FAILED = 1  # the command ran and its answer is "no" (goal missed, illegal trace)
@@ -102,3 +103,14 @@ def write_json_atomically(path: Path, obj: Any) -> None:
 def one_line_json(obj: Any) -> str:
     """``obj`` as a single line of JSON."""
     return json.dumps(obj, separators=(",", ":"))
+
+
+def scenario_or_default(path: Path | None) -> Scenario:
+    """The scenario in the TOML file ``path``, or the default one; bad input is one line
+    and exit 2."""
+    if path is None:
+        return Scenario.default()
+    try:
+        return load_scenario(path)
+    except ScenarioError as e:
+        fail(str(e))

@@ -20,9 +20,9 @@ import typer
 from rich.table import Table
 
 from robomotion_actors.runs.controller import ControlError
-from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
+from robomotion_actors.runs.scenario import Scenario, ScenarioError
 
-from .common import FAILED, fail, one_line_json, out
+from .common import FAILED, fail, one_line_json, out, scenario_or_default
 
 app = typer.Typer(
     help="Send REVERSE-DIRECTION (or CHANGE-DIRECTION) live to a wall-clock run.",
@@ -84,7 +84,7 @@ def _live(
         fail("--after must be >= 0 and --every > 0 (seconds)")
     if times < 1:
         fail("--times must be at least 1")
-    s = _scenario(path)
+    s = scenario_or_default(path)
     changes: dict[str, Any] = {
         "run.model": "wallclock",
         "runtime.seconds_per_step": seconds_per_step,
@@ -132,14 +132,6 @@ async def _run(s: Scenario, request: str, after: float, every: float, times: int
             pass
     return {"scenario": s.name, **outcome.metrics}
 
-
-def _scenario(path: Path | None) -> Scenario:
-    if path is None:
-        return Scenario.default()
-    try:
-        return load_scenario(path)
-    except ScenarioError as e:
-        fail(str(e))
 
 
 def _summary(s: Scenario, m: dict[str, Any], ok: bool) -> None:

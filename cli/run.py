@@ -19,7 +19,7 @@ from robomotion_actors.runs.checkpoint import (
     read_checkpoint,
     resume,
 )
-from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
+from robomotion_actors.runs.scenario import Scenario, ScenarioError
 
 from .common import (
     FAILED,
@@ -30,6 +30,7 @@ from .common import (
     one_line_json,
     out,
     output_path,
+    scenario_or_default,
     write_json_atomically,
 )
 from .interrupt import StopOnSignal
@@ -134,11 +135,11 @@ def _run(
     if resume_from is not None:
         try:
             ck = read_checkpoint(resume_from)
-            s = _scenario(scenario) if scenario is not None else ck.scenario()
+            s = scenario_or_default(scenario) if scenario is not None else ck.scenario()
         except CheckpointError as e:
             fail(str(e))
     else:
-        s = _scenario(scenario)
+        s = scenario_or_default(scenario)
     changes: dict[str, Any] = {
         key: value
         for key, value in (
@@ -268,14 +269,6 @@ def _simulation(s: Scenario, ck: Any, trace_path: Path | None, progress: Any) ->
         return s.to_simulation(trace_path=trace_path, progress=progress)
     return resume(ck, s, trace_path=trace_path, progress=progress)
 
-
-def _scenario(path: Path | None) -> Scenario:
-    if path is None:
-        return Scenario.default()
-    try:
-        return load_scenario(path)
-    except ScenarioError as e:
-        fail(str(e))
 
 
 _OPTIONS = {
