@@ -624,3 +624,44 @@ def test_serve_rejects_bad_input_in_one_line(tmp_path):
         lines = [x for x in r.stderr.splitlines() if x.strip()]
         assert r.returncode != 0 and len(lines) == 1, r.stderr
         assert lines[0].startswith("robomotion: ") and word in lines[0]
+
+
+def test_through_a_router_in_client_mode_the_run_gives_the_in_process_trace(
+    tmp_path, in_process_trace
+):
+    """robomotion serve router, and the authority and 2 hosts as clients of it (the
+    several-machines recipe on loopback): the in-process trace; the router stops on
+    SIGTERM."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id)
+    router_ep = f"tcp/127.0.0.1:{free_port()}"
+    env = {**os.environ, KEY_ENV: secrets.token_hex(32)}
+    router = subprocess.Popen(
+        [*CLI, "serve", "router", "--listen", router_ep],
+        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        common = ["--run-id", run_id, "--mode", "client", "--connect", router_ep]
+        procs = {
+            "authority": subprocess.Popen(
+                [*CLI, "serve", "authority", str(s), "--hosts", "2", "--trace",
+                 str(tmp_path / "t.jsonl"), "--result", str(tmp_path / "r.json"), *common],
+                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )
+        }  # fmt: skip
+        for i in (1, 2):
+            procs[f"h{i}"] = subprocess.Popen(
+                [*CLI, "serve", "host", "--shard", f"{i}/2", *common],
+                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+        done = reap(procs, run_id)
+    finally:
+        router.terminate()
+        try:
+            _, router_err = router.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            router.kill()
+            _, router_err = router.communicate()
+    assert router.returncode == 0, router_err
+    assert all(code == 0 for code, _ in done.values()), done
+    assert trace_hash(tmp_path / "t.jsonl") == in_process_trace
