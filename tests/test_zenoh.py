@@ -665,3 +665,27 @@ def test_through_a_router_in_client_mode_the_run_gives_the_in_process_trace(
     assert router.returncode == 0, router_err
     assert all(code == 0 for code, _ in done.values()), done
     assert trace_hash(tmp_path / "t.jsonl") == in_process_trace
+
+
+def test_the_zenoh_table_and_a_json5_config_file_are_validated(tmp_path):
+    """[zenoh] in a scenario is checked like every table (a bad endpoint names its key)
+    and left out of the trace header; a Zenoh JSON5 file passes through, with our
+    scouting, mode and endpoints on top; a broken one is a one-line FabricError."""
+    from robomotion_actors.runs.scenario import Scenario, ScenarioError
+    from robomotion_actors.transport.zenoh import FabricError
+
+    with pytest.raises(ScenarioError, match=r"zenoh\.listen"):
+        Scenario.from_dict({"zenoh": {"listen": ["127.0.0.1:7447"]}})
+    with pytest.raises(ScenarioError, match=r"zenoh\.nope"):
+        Scenario.from_dict({"zenoh": {"nope": 1}})
+    s = Scenario.from_dict({"zenoh": {"run_id": "r", "connect": ["tcp/10.0.0.1:7447"]}})
+    assert "zenoh" not in s.header()
+    conf_file = tmp_path / "z.json5"
+    conf_file.write_text('{ // a comment, as JSON5 allows\n  "queries_default_timeout": 1234 }')
+    conf = session_config(listen=["tcp/127.0.0.1:0"], connect=[], config_file=str(conf_file))
+    assert json.loads(conf.get_json("queries_default_timeout")) == 1234
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]
+    conf_file.write_text("{ not json5 at all")
+    with pytest.raises(FabricError, match="zenoh config"):
+        session_config(config_file=str(conf_file))
