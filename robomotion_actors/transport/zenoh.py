@@ -300,6 +300,8 @@ def session_config(
         conf.insert_json5("connect/endpoints", json.dumps(connect))
     # A process started before the one it connects to retries soon (Zenoh's
     # default first retry after 1 s, then 2 s, would be most of a short run).
+    if mode == "client":  # a client started before its router waits for it (10 s), as peers do
+        conf.insert_json5("connect/timeout_ms", "10000")
     conf.insert_json5(
         "connect/retry",
         '{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 1.5}',
