@@ -28,6 +28,7 @@ from robomotion_actors.runs.sweep import (
     run_sweep,
     summarise,
     write_csv,
+    write_plots,
 )
 
 runner = CliRunner()
@@ -398,3 +399,19 @@ def _zombie(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"
     except OSError:
         return True
+
+
+def test_plots_take_a_mean_that_rounds_past_its_seeds(tmp_path: Path) -> None:
+    """Three seeds of 0.1 have a mean a hair above 0.1: the bars are drawn, not refused."""
+    plan = Plan.build(sizes=[4], seeds=[1, 2, 3], models=["serial"])
+    rows = [
+        {c: 0 for c in plan.columns}
+        | {"size": 4, "modules": 64, "algorithm": "robomotion", "model": "serial", "seed": seed,
+           "steps_per_unit": 0.1, "sam": 0.1, "messages_per_unit": 0.1, "reached": True,
+           "deadlock": False}
+        for seed in (1, 2, 3)
+    ]  # fmt: skip
+    summary = summarise(plan, rows)
+    assert summary[0]["steps_per_unit_mean"] > summary[0]["steps_per_unit_max"]
+    written = write_plots(plan, summary, tmp_path)
+    assert {p.name for p in written} == set(PLOTS)

@@ -112,8 +112,9 @@ def _line(ax: Any, points: list[tuple[float, float, float, float]], **style: Any
     points.sort()
     x = [p[0] for p in points]
     mean = [p[1] for p in points]
-    below = [p[1] - p[2] for p in points]
-    above = [p[3] - p[1] for p in points]
+    # (a mean of equal values may round a hair past them: no negative bar)
+    below = [max(0.0, p[1] - p[2]) for p in points]
+    above = [max(0.0, p[3] - p[1]) for p in points]
     ax.errorbar(x, mean, yerr=[below, above], markersize=5, capsize=3, linewidth=1.6, **style)
 
 
