@@ -333,10 +333,13 @@ def test_an_interrupt_stops_every_worker_and_is_raised_again() -> None:
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(tmp_path: Path) -> None:
-    """A real Ctrl-C (SIGINT) during a sweep whose --out holds an earlier sweep's files:
-    exit 130 with one line, results.csv with this sweep's finished rows, none of the
-    earlier summary or plots left beside them, and no worker process left running."""
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(
+    tmp_path: Path, signum: int
+) -> None:
+    """A real Ctrl-C (SIGINT), or SIGTERM, during a sweep whose --out holds an earlier
+    sweep's files: exit 130 with one line, results.csv with this sweep's finished rows, none
+    of the earlier summary or plots left beside them, and no worker process left running."""
     out = tmp_path / "out"
     out.mkdir()
     for name in ("summary.csv", "figure6.png", "sam.png", "param-faults.drop.png"):
@@ -357,7 +360,7 @@ def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(tmp_path: 
             time.sleep(0.1)
         workers = [pid for pid in _children(proc.pid) if "spawn_main" in _cmdline(pid)]
         assert workers, "the sweep runs its run in a worker process"
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
