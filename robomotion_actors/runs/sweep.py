@@ -418,29 +418,28 @@ def run_sweep(
         while todo or running:
             while todo and len(running) < jobs:
                 i = todo.pop()
-                running[_start(spawn, runs[i].scenario)] = (i, None)
+                conn, worker = _start(spawn, runs[i].scenario)
+                running[conn] = (i, worker)
                 if on_start is not None:
                     on_start(len(rows), [runs[j] for j, _ in running.values()])
             for conn in multiprocessing.connection.wait(list(running)):
-                i, _ = running.pop(conn)
+                i, worker = running.pop(conn)
                 try:
-                    metrics = _finish(conn)
+                    metrics = _finish(conn, worker)
                 except RunError as e:
                     raise RunError(f"{runs[i].describe()}: the run failed: {e}") from None
                 rows[i] = result_row(plan, runs[i], metrics)
                 if on_row is not None:
                     on_row([rows[j] for j in sorted(rows)])
     finally:
-        for conn in running:  # an interrupt or a failure: stop the others too
-            _stop(conn)
+        for conn, (_, worker) in running.items():  # an interrupt or a failure: stop the others
+            _stop(conn, worker)
     return [rows[i] for i in range(len(runs))]
 
 
-_WORKERS: dict[Any, Any] = {}  # receiving end of the pipe -> its worker process
-
-
-def _start(spawn: Any, scenario: Scenario) -> Any:
-    """Start a worker for one run; return the end of the pipe its result comes on."""
+def _start(spawn: Any, scenario: Scenario) -> tuple[Any, Any]:
+    """Start a worker for one run; return the end of the pipe its result comes on, and
+    the worker process."""
     receive, send = spawn.Pipe(duplex=False)
     worker = spawn.Process(target=_worker, args=(scenario, send), daemon=True)
     # The worker ignores Ctrl-C from its first instruction on (it is the sweep's to
@@ -453,13 +452,11 @@ def _start(spawn: Any, scenario: Scenario) -> Any:
         if main:
             signal.signal(signal.SIGINT, old)
     send.close()
-    _WORKERS[receive] = worker
-    return receive
+    return receive, worker
 
 
-def _finish(conn: Any) -> dict[str, Any]:
+def _finish(conn: Any, worker: Any) -> dict[str, Any]:
     """The metrics a worker sent, once it has ended."""
-    worker = _WORKERS.pop(conn)
     try:
         status, value = conn.recv()
     except EOFError:
@@ -473,11 +470,9 @@ def _finish(conn: Any) -> dict[str, Any]:
     return value
 
 
-def _stop(conn: Any) -> None:
-    worker = _WORKERS.pop(conn, None)
-    if worker is not None:
-        worker.terminate()
-        worker.join()
+def _stop(conn: Any, worker: Any) -> None:
+    worker.terminate()
+    worker.join()
     conn.close()
 
 
