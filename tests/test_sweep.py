@@ -28,6 +28,7 @@ from robomotion_actors.runs.sweep import (
     run_sweep,
     summarise,
     write_csv,
+    write_plots,
 )
 
 runner = CliRunner()
@@ -332,10 +333,13 @@ def test_an_interrupt_stops_every_worker_and_is_raised_again() -> None:
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(tmp_path: Path) -> None:
-    """A real Ctrl-C (SIGINT) during a sweep whose --out holds an earlier sweep's files:
-    exit 130 with one line, results.csv with this sweep's finished rows, none of the
-    earlier summary or plots left beside them, and no worker process left running."""
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(
+    tmp_path: Path, signum: int
+) -> None:
+    """A real Ctrl-C (SIGINT), or SIGTERM, during a sweep whose --out holds an earlier
+    sweep's files: exit 130 with one line, results.csv with this sweep's finished rows, none
+    of the earlier summary or plots left beside them, and no worker process left running."""
     out = tmp_path / "out"
     out.mkdir()
     for name in ("summary.csv", "figure6.png", "sam.png", "param-faults.drop.png"):
@@ -356,7 +360,7 @@ def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(tmp_path: 
             time.sleep(0.1)
         workers = [pid for pid in _children(proc.pid) if "spawn_main" in _cmdline(pid)]
         assert workers, "the sweep runs its run in a worker process"
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -398,3 +402,19 @@ def _zombie(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"
     except OSError:
         return True
+
+
+def test_plots_take_a_mean_that_rounds_past_its_seeds(tmp_path: Path) -> None:
+    """Three seeds of 0.1 have a mean a hair above 0.1: the bars are drawn, not refused."""
+    plan = Plan.build(sizes=[4], seeds=[1, 2, 3], models=["serial"])
+    rows = [
+        {c: 0 for c in plan.columns}
+        | {"size": 4, "modules": 64, "algorithm": "robomotion", "model": "serial", "seed": seed,
+           "steps_per_unit": 0.1, "sam": 0.1, "messages_per_unit": 0.1, "reached": True,
+           "deadlock": False}
+        for seed in (1, 2, 3)
+    ]  # fmt: skip
+    summary = summarise(plan, rows)
+    assert summary[0]["steps_per_unit_mean"] > summary[0]["steps_per_unit_max"]
+    written = write_plots(plan, summary, tmp_path)
+    assert {p.name for p in written} == set(PLOTS)
