@@ -32,6 +32,7 @@ from typing import Any
 import msgpack
 
 from protocols import codec
+from protocols.ingress import KNOWN_KINDS
 
 from .base import Transport
 
@@ -192,6 +193,8 @@ def unpack_mail(payload: Any, n_modules: int) -> list[Letter]:
     dests, faces, envs = zip(*items, strict=True)
     if max(src) >= n_modules or max(dests) >= n_modules:
         raise FrameError("malformed", "a module id is out of range")
+    if not KNOWN_KINDS.issuperset([e[1] for e in envs]):
+        raise FrameError("malformed", "a message of a kind no role knows")
     if any(d <= s for s, d in zip(sent, due, strict=True)):
         raise FrameError("malformed", "a message is due before it was sent")
     return list(zip(sent, src, stamp, dests, faces, envs, due, strict=True))
