@@ -57,9 +57,10 @@ def test_every_hostile_mail_payload_is_malformed_or_good_never_an_error() -> Non
 
 
 @pytest.mark.parametrize("kind", ["unknown_module", "unknown_kind"])
-def test_mail_for_a_module_outside_the_run_is_dropped(kind: str) -> None:
+def test_mail_for_a_module_outside_the_run_or_of_an_unknown_kind_is_dropped(kind: str) -> None:
     rng = random.Random(5)
-    cases = [c for c in hostile_frames(rng, 2000, n_modules=N, max_frame=SMALL) if c.batch and c.kind == kind]
+    drawn = hostile_frames(rng, 2000, n_modules=N, max_frame=SMALL)
+    cases = [c for c in drawn if c.batch and c.kind == kind]
     assert cases
     for case in cases:
         with pytest.raises(FrameError):
