@@ -2,8 +2,9 @@
 
 Starting up takes a moment (typer, rich, pydantic, the simulator): a Ctrl-C or a
 SIGTERM in that moment ends the command with one line and exit ``128 + signal``,
-never a traceback.  ``robomotion run`` keeps them held until it takes them over
-itself, from then on stopping at the next step boundary (``cli/interrupt.py``).
+never a traceback.  ``robomotion run`` and ``robomotion soak`` keep them held until
+they take them over themselves, from then on stopping at the next step boundary
+(``cli/interrupt.py``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ def main() -> None:
     from .app import app  # the slow part
 
     command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
-    signum = interrupt.held() if command == "run" else interrupt.release()
+    signum = interrupt.held() if command in ("run", "soak") else interrupt.release()
     if signum:
         interrupt.release()
         name = signal.Signals(signum).name

@@ -64,7 +64,27 @@ def soak(
         bool, typer.Option("--json", help="Print the summary as one JSON object, nothing else.")
     ] = False,
 ) -> None:
-    """Soak: N seeded faulty runs (sizes up to 12, every model); exit 0 if none failed."""
+    """Soak: N seeded faulty runs (sizes up to 12, every model); exit 0 if none failed.
+
+    Ctrl-C or SIGTERM: a soak keeps its finished rows; a replay stops at the next step
+    boundary, its trace marked incomplete (a second Ctrl-C stops at once)."""
+    params = dict(locals())
+    with StopOnSignal() as stop:  # from the start: a stop asked while setting up is kept
+        _command(stop, **params)
+
+
+def _command(
+    stop: StopOnSignal,
+    runs: int,
+    seed: int,
+    out_dir: Path,
+    jobs: int | None,
+    max_side: int,
+    replay: int | None,
+    shrink_row: int | None,
+    trace: Path | None,
+    json_out: bool,
+) -> None:
     if runs < 0:
         fail(f"--runs: must be an integer >= 0, got {runs}")
     if seed < 0:
@@ -81,18 +101,24 @@ def soak(
     if trace is not None and replay is None:
         fail("--trace: only with --replay")
     if replay is not None:
-        _replay(seed, replay, max_side, trace, json_out)
+        _replay(stop, seed, replay, max_side, trace, json_out)
     elif shrink_row is not None:
-        _shrink(seed, shrink_row, max_side, out_dir, json_out)
+        _shrink(stop, seed, shrink_row, max_side, out_dir, json_out)
     else:
-        _soak(runs, seed, out_dir, jobs, max_side, json_out)
+        _soak(stop, runs, seed, out_dir, jobs, max_side, json_out)
 
 
 # -- the soak -------------------------------------------------------------------------------
 
 
 def _soak(
-    runs: int, seed: int, out_dir: Path, jobs: int | None, max_side: int, json_out: bool
+    stop: StopOnSignal,
+    runs: int,
+    seed: int,
+    out_dir: Path,
+    jobs: int | None,
+    max_side: int,
+    json_out: bool,
 ) -> None:
     if out_dir.exists() and not out_dir.is_dir():
         fail(f"--out {out_dir}: is not a directory")
@@ -137,22 +163,21 @@ def _soak(
             save(results)
 
     results: dict[int, CaseResult] = {}
-    with StopOnSignal() as stop:
-        try:
-            results = run_soak(
-                seed,
-                runs,
-                jobs=jobs,
-                max_side=max_side,
-                on_result=lambda r: (results.update(r), on_result(r)),
-                should_stop=stop.requested,
-            )
-        except KeyboardInterrupt:  # a second Ctrl-C: stop at once, keep the finished rows
-            pass
-        finally:
-            if bar is not None:
-                bar.stop()
-        summary = save(results)
+    try:
+        results = run_soak(
+            seed,
+            runs,
+            jobs=jobs,
+            max_side=max_side,
+            on_result=lambda r: (results.update(r), on_result(r)),
+            should_stop=stop.requested,
+        )
+    except KeyboardInterrupt:  # a second Ctrl-C: stop at once, keep the finished rows
+        pass
+    finally:
+        if bar is not None:
+            bar.stop()
+    summary = save(results)
     if json_out:
         typer.echo(one_line_json(summary))
     else:
@@ -221,14 +246,26 @@ def _print_summary(summary: dict[str, Any], results: dict[int, CaseResult], out_
 # -- one run: replay, shrink ---------------------------------------------------------------------
 
 
-def _replay(seed: int, index: int, max_side: int, trace: Path | None, json_out: bool) -> None:
+def _replay(
+    stop: StopOnSignal, seed: int, index: int, max_side: int, trace: Path | None, json_out: bool
+) -> None:
     case = draw_case(seed, index, max_side)
     trace_path = os.fspath(trace) if trace is not None else None
     if trace is not None and trace.is_dir():
         fail(f"--trace {trace}: is a directory")
-    result = run_case(
-        case, index=index, command=replay_command(seed, index, max_side), trace_path=trace_path
-    )
+    try:
+        result = run_case(
+            case,
+            index=index,
+            command=replay_command(seed, index, max_side),
+            trace_path=trace_path,
+            should_stop=stop.requested,
+        )
+    except KeyboardInterrupt:  # a second Ctrl-C: stop at once
+        fail("interrupted twice; stopped at once, no results written", 130)
+    if result.interrupted:
+        written = f"; written so far, marked incomplete: {trace}" if trace is not None else ""
+        fail(f"interrupted ({stop.name}) at step {result.row['steps']}{written}", stop.exit_code)
     report = {
         "case": case.describe(),
         **result.row,
@@ -259,9 +296,13 @@ def _replay(seed: int, index: int, max_side: int, trace: Path | None, json_out: 
         raise typer.Exit(FAILED)
 
 
-def _shrink(seed: int, index: int, max_side: int, out_dir: Path, json_out: bool) -> None:
+def _shrink(
+    stop: StopOnSignal, seed: int, index: int, max_side: int, out_dir: Path, json_out: bool
+) -> None:
     case = draw_case(seed, index, max_side)
-    first = run_case(case, index=index)
+    first = run_case(case, index=index, should_stop=stop.requested)
+    if first.interrupted:
+        fail(f"interrupted ({stop.name}) before shrinking began; nothing written", stop.exit_code)
     if first.outcome == OK:
         if json_out:
             typer.echo(one_line_json({"shrunk": False, "outcome": OK}))
@@ -278,8 +319,7 @@ def _shrink(seed: int, index: int, max_side: int, out_dir: Path, json_out: bool)
 
     if not json_out:
         err.print(f"run {index} ({case.describe()}): {first.outcome}; shrinking", markup=False)
-    with StopOnSignal() as stop:
-        smallest, result, tries = shrink(case, first, on_try=on_try, should_stop=stop.requested)
+    smallest, result, tries = shrink(case, first, on_try=on_try, should_stop=stop.requested)
     smallest = replace(smallest, name=f"shrunk soak seed {seed} run {index}")
     path = write_scenario(smallest, out_dir / f"shrunk-seed{seed}-run{index}.toml")
     command = f"robomotion run {shlex.quote(os.fspath(path))}"

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
@@ -19,7 +20,9 @@ from typer.testing import CliRunner
 
 from cli.app import app
 from robomotion_actors.output.trace import read_trace, trace_hash
+from robomotion_actors.runs import soak
 from robomotion_actors.runs.builders import cube
+from robomotion_actors.runs.scenario import load_scenario
 from robomotion_actors.runs.shrink import shrink, write_scenario
 from robomotion_actors.runs.sim import Simulation
 from robomotion_actors.runs.soak import (
@@ -30,6 +33,7 @@ from robomotion_actors.runs.soak import (
     Case,
     CaseResult,
     draw_case,
+    liveness_bound,
     run_case,
     run_soak,
 )
@@ -69,7 +73,6 @@ def test_drawn_cases_keep_to_the_ranges_of_the_issue() -> None:
         assert a % 2 == b % 2 == h % 2 == 0
         assert 0 <= c.drop <= 0.5 and 0 <= c.duplicate <= 0.3 and 0 <= c.skip_turn <= 0.3
         assert 1 <= c.heal_at <= 30 * c.goal and c.bound > 0
-        assert c.controller == ()  # no controller yet: the hook draws nothing
     small = sum(c.modules <= 216 for c in cases)  # no more than a cube of side 6
     assert small > len(cases) / 2
     assert any(max(c.sides) == 12 for c in cases)
@@ -77,6 +80,70 @@ def test_drawn_cases_keep_to_the_ranges_of_the_issue() -> None:
         assert any(getattr(c, fault) for c in cases), fault
     assert any(c.move_delay_max > 1 for c in cases)
     assert all(max(draw_case(1, i, max_side=6).sides) <= 6 for i in range(50))
+
+
+def test_drawn_controller_requests_keep_to_their_ranges() -> None:
+    """0 to 3 reversals (most runs 0 or 1) at distinct steps of the safety phase; a
+    steered run's reach in (0, 1] and controller loss up to 0.5; an odd number gets
+    one more at heal_at + 1; the bound counts the reversals and the steps gone -x."""
+    cases = [draw_case(1, i) for i in range(400)]
+    counts = Counter(len(c.reversals) for c in cases)
+    assert set(counts) == {0, 1, 2, 3}
+    assert counts[0] + counts[1] > 0.7 * len(cases) and counts[0] > counts[1] > counts[3]
+    for c in cases:
+        assert list(c.reversals) == sorted(set(c.reversals))
+        assert all(1 <= r <= c.heal_at for r in c.reversals)
+        assert 0 < c.reach <= 1 and 0 <= c.controller_drop <= 0.5
+        if not c.reversals:
+            assert (c.reach, c.controller_drop, c.requests) == (1.0, 0.0, ())
+        assert len(c.requests) % 2 == 0  # the robot ends going +x
+        if len(c.reversals) % 2:
+            assert c.requests == (*c.reversals, c.heal_at + 1)
+        assert c.bound == liveness_bound(c.goal, len(c.requests), c.reversed_steps)
+        assert c.bound >= liveness_bound(c.goal)
+    steered = [c for c in cases if c.reversals]
+    assert any(c.reach < 1 for c in steered) and any(c.reach == 1 for c in steered)
+    assert any(c.controller_drop for c in steered) and any(not c.controller_drop for c in steered)
+
+
+def test_drawing_controller_requests_shifts_no_other_parameter(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The requests come from a stream of their own: with the hook drawing nothing, every
+    other parameter (shape, model, seed, faults, heal_at) is drawn as with it."""
+    with_requests = [draw_case(7, i) for i in range(60)]
+    monkeypatch.setattr(soak, "draw_controller_requests", lambda rng, case: {})
+    without = [draw_case(7, i) for i in range(60)]
+    assert all(not c.reversals and c.bound == liveness_bound(c.goal) for c in without)
+    assert any(c.reversals for c in with_requests)
+    for a, b in zip(with_requests, without, strict=True):
+        assert replace(a, reversals=(), reach=1.0, controller_drop=0.0, bound=b.bound) == b
+
+
+def test_controller_requests_depend_only_on_the_soak_seed_and_the_index() -> None:
+    """The same (seed, index): the same requests; over other seeds and indices, others."""
+    for i in range(40):
+        a, b = draw_case(7, i), draw_case(7, i)
+        assert (a.reversals, a.reach, a.controller_drop) == (
+            b.reversals,
+            b.reach,
+            b.controller_drop,
+        )
+    drawn = {(draw_case(s, i).reversals, draw_case(s, i).reach) for s in (7, 8) for i in range(40)}
+    assert len(drawn) > 20
+
+
+def test_the_reversed_steps_and_the_requests_of_a_case() -> None:
+    """Reversals at 10 and 30 of a safety phase to 50: going -x for 20 steps, no request
+    added; one at 10: going -x from 10 to 51, where a reversal is added."""
+    two = Case(sides=(6, 4, 4), model="serial", seed=1, heal_at=50, reversals=(10, 30))
+    assert two.requests == (10, 30) and two.reversed_steps == 20
+    one = replace(two, reversals=(10,))
+    assert one.requests == (10, 51) and one.reversed_steps == 41
+    assert one.drawn_bound == 40 * (5 + 6) + 200 + 2 * 100
+    for bad in ((30, 10), (0,), (51,), (10, 10)):
+        with pytest.raises(ValueError, match="reversals"):
+            replace(two, reversals=bad)
 
 
 def test_faults_that_heal_let_a_run_reach_the_goal_that_total_loss_prevents(model: str) -> None:
@@ -105,15 +172,30 @@ def test_a_run_that_misses_its_liveness_bound_is_reported_with_its_lgroups() -> 
 def test_a_soak_case_is_a_scenario_that_robomotion_run_replays_to_the_same_trace(
     tmp_path: Path,
 ) -> None:
-    """The soak's run and ``robomotion run`` on the case's scenario file: the same bytes."""
-    case = next(c for c in (draw_case(3, i, max_side=6) for i in range(50)) if c.drop)
-    run_case(case, trace_path=str(tmp_path / "soak.jsonl"))
-    path = write_scenario(case, tmp_path / "case.toml")
-    result = runner.invoke(app, ["run", str(path), "--json", "--trace", str(tmp_path / "r.jsonl")])
-    assert result.exit_code in (0, 1), result.output
-    assert trace_hash(tmp_path / "soak.jsonl") == trace_hash(tmp_path / "r.jsonl")
-    header = next(read_trace(tmp_path / "r.jsonl"))
-    assert header["scenario"]["run"]["heal_at"] == case.heal_at
+    """The soak's run and ``robomotion run`` on the case's scenario file: the same bytes,
+    for a steered case too (an odd number of reversals drawn, lossy and partial
+    broadcasts): the requests are ``[[control]]`` entries, every one acted on."""
+    plain = next(c for c in (draw_case(3, i, max_side=6) for i in range(50)) if c.drop)
+    steered = next(
+        c
+        for c in (draw_case(3, i, max_side=6) for i in range(200))
+        if len(c.reversals) % 2 and c.controller_drop and c.reach < 1 and c.drop
+    )
+    for name, case in (("plain", plain), ("steered", steered)):
+        soak_trace, run_trace = tmp_path / f"{name}-soak.jsonl", tmp_path / f"{name}-run.jsonl"
+        got = run_case(case, trace_path=str(soak_trace))
+        path = write_scenario(case, tmp_path / f"{name}.toml")
+        result = runner.invoke(app, ["run", str(path), "--json", "--trace", str(run_trace)])
+        assert result.exit_code in (0, 1), result.output
+        assert trace_hash(soak_trace) == trace_hash(run_trace)
+        header = next(read_trace(run_trace))
+        assert header["scenario"]["run"]["heal_at"] == case.heal_at
+        metrics = json.loads(result.stdout.splitlines()[-1])
+        assert [c["queued"] for c in metrics["control"]] == list(case.requests)
+        assert str(metrics["steps"]) == str(got.row["steps"])
+    assert metrics["reached"] and all(c["acknowledged"] for c in metrics["control"])
+    assert header["scenario"]["controller"]["reach"] == steered.reach
+    assert header["scenario"]["faults"]["controller_drop"] == steered.controller_drop
 
 
 def test_rows_come_in_index_order_and_do_not_depend_on_the_number_of_jobs() -> None:
@@ -166,6 +248,22 @@ def test_soak_seed_7_run_111_reaches_its_goal() -> None:
     assert run_case(draw_case(7, 111)).outcome == OK
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="roles/: a synchronous cube of 4 under loss and delay deadlocks after two reversals "
+    "(soak seed 7 runs 957 and 969, shrunk under docs/soak/); reported, not fixed here",
+)
+@pytest.mark.parametrize("index", [957, 969])
+def test_soak_seed_7_runs_957_and_969_with_two_reversals_reach_their_goal(index: int) -> None:
+    """The two deadlocks of the committed soak, as shrunk (``robomotion soak --seed 7
+    --shrink I --out docs/soak``): each scenario should reach its goal.  Strict: once
+    roles/ is fixed this passes, and the xfail must go."""
+    path = Path(__file__).resolve().parent.parent / f"docs/soak/shrunk-seed7-run{index}.toml"
+    outcome = asyncio.run(load_scenario(path).to_simulation().run())
+    assert outcome.metrics["reached"] and not outcome.metrics["deadlock"]
+
+
 def test_shrinking_keeps_the_smallest_case_that_fails_the_same_way() -> None:
     """A failure that needs at least 32 modules and a drop above 0.1: the shrinker
     ends at a 4x4x2 box with every other fault off, and the drop halved to 0.2."""
@@ -187,6 +285,23 @@ def test_shrinking_keeps_the_smallest_case_that_fails_the_same_way() -> None:
     assert others == (0, 0, 0, 0)
     assert smallest.move_delay_max == 1 and smallest.heal_at == 1
     assert tries < 200
+
+
+def test_shrinking_a_steered_failure_keeps_one_reversal_and_a_drawn_bound() -> None:
+    """A failure that needs a reversal: the shrinker ends with the first one only, the
+    controller's loss off and full reach, and the bound drawn for what is left."""
+    big = Case(sides=(6, 4, 4), model="serial", seed=1, drop=0.2, heal_at=60,
+               reversals=(5, 20, 40), reach=0.3, controller_drop=0.4)  # fmt: skip
+    big = replace(big, bound=big.drawn_bound)
+
+    def fake(c: Case) -> CaseResult:
+        return CaseResult({}, DEADLOCK if c.reversals else OK)
+
+    smallest, result, _ = shrink(big, fake(big), run=fake, attempts=200)
+    assert result.outcome == DEADLOCK
+    assert smallest.reversals == (5,) and smallest.requests == (5, smallest.heal_at + 1)
+    assert (smallest.reach, smallest.controller_drop, smallest.drop) == (1.0, 0.0, 0.0)
+    assert smallest.heal_at < big.heal_at and smallest.bound == smallest.drawn_bound
 
 
 def test_shrinking_a_real_failure_prints_a_command_that_fails_again(tmp_path: Path) -> None:
@@ -238,6 +353,47 @@ def test_a_soak_that_is_interrupted_keeps_its_finished_rows_and_stops_its_worker
     while running_in_group(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert running_in_group(proc.pid) == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_replay_stops_at_the_next_step_boundary_on_a_signal(
+    tmp_path: Path, sig: signal.Signals
+) -> None:
+    """A real Ctrl-C (or SIGTERM) to ``robomotion soak --replay`` of a long run (a
+    synchronous cube of 12): it stops at a step boundary long before the end, one
+    line, exit 128 + the signal; its trace is whole and marked incomplete at that step."""
+    index = 43
+    case = draw_case(SUITE_SEED, index)
+    assert case.modules == 1728 and case.model == "synchronous"
+    trace = tmp_path / "t.jsonl"
+    proc = subprocess.Popen(
+        [*robomotion(), "soak", "--seed", str(SUITE_SEED), "--replay", str(index),
+         "--trace", str(trace)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not Path(f"{trace}.part").exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert Path(f"{trace}.part").exists(), "the run never began"
+        time.sleep(0.3)
+        proc.send_signal(sig)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 128 + sig, stderr
+    assert "Traceback" not in stderr and stdout == ""
+    records = list(read_trace(trace))
+    end = records[-1]
+    assert end["type"] == "end" and end["incomplete"] is True
+    assert not end["metrics"]["reached"] and end["t"] < case.max_steps
+    assert stderr.strip().splitlines() == [
+        f"robomotion: interrupted ({sig.name}) at step {end['t']}; "
+        f"written so far, marked incomplete: {trace}"
+    ]
+    assert not Path(f"{trace}.part").exists()
 
 
 def running_in_group(pgid: int) -> list[int]:

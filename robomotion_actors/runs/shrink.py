@@ -19,18 +19,31 @@ from typing import Any
 import tomli_w
 
 from ..output.files import atomic_path
-from .soak import VIOLATION, Case, CaseResult, liveness_bound, run_case
+from .soak import VIOLATION, Case, CaseResult, run_case
 
 ATTEMPTS = 80  # runs a shrink may spend
 
 
 def candidates(case: Case, result: CaseResult) -> Iterator[Case]:
-    """Cases smaller than ``case``, most promising first."""
+    """Cases smaller than ``case``, most promising first; a case whose bound is the
+    drawn one keeps a drawn bound (``Case.drawn_bound``: the goal, the reversals)."""
+    drawn = case.bound == case.drawn_bound
+    for cand in _smaller(case, result):
+        yield replace(cand, bound=cand.drawn_bound) if drawn else cand
+
+
+def _smaller(case: Case, result: CaseResult) -> Iterator[Case]:
     a, b, c = case.sides
     for sides in ((a - 2, b, c), (a, b - 2, c), (a, b, c - 2)):
         if sides[0] >= 4 and sides[1] >= 2 and sides[2] >= 2:
-            yield replace(case, sides=sides, bound=_bound_for(case, sides[0]))
+            yield replace(case, sides=sides)
+    if case.reversals:  # no reversal, then one fewer (the last)
+        yield replace(case, reversals=(), reach=1.0, controller_drop=0.0)
+        if len(case.reversals) > 1:
+            yield replace(case, reversals=case.reversals[:-1])
     off: list[dict[str, Any]] = [
+        {"controller_drop": 0.0},
+        {"reach": 1.0},
         {"drop": 0.0},
         {"duplicate": 0.0},
         {"delay_max": 0},
@@ -42,7 +55,7 @@ def candidates(case: Case, result: CaseResult) -> Iterator[Case]:
     for change in off:
         if any(getattr(case, k) != v for k, v in change.items()):
             yield replace(case, **change)
-    for key in ("drop", "duplicate", "skip_turn", "pause"):
+    for key in ("drop", "controller_drop", "duplicate", "skip_turn", "pause"):
         v = getattr(case, key)
         if v > 0.001:
             yield replace(case, **{key: round(v / 2, 3)})
@@ -56,13 +69,10 @@ def candidates(case: Case, result: CaseResult) -> Iterator[Case]:
         step = result.first_violation["step"]
         if step < case.max_steps:
             yield replace(case, stop_at=step)
-    elif case.heal_at > 1:
-        yield replace(case, heal_at=max(1, case.heal_at // 2))
-
-
-def _bound_for(case: Case, length: int) -> int:
-    """The liveness bound scaled to a shorter robot (the goal is its length - 1)."""
-    return liveness_bound(length - 1) if case.bound == liveness_bound(case.goal) else case.bound
+    elif case.heal_at > 1:  # an earlier heal, and only the reversals before it
+        heal_at = max(1, case.heal_at // 2)
+        kept = tuple(r for r in case.reversals if r <= heal_at)
+        yield replace(case, heal_at=heal_at, reversals=kept)
 
 
 def shrink(

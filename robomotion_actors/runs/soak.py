@@ -19,11 +19,20 @@ from its own stream), so the soak of 30 runs is the start of the soak of 1,000
 of the same seed, and ``robomotion soak --seed S --replay I`` replays run ``I``.
 Each case is also a plain scenario (``Case.scenario``): ``robomotion run`` runs
 it to the same trace.
+
+Some runs are steered (SPEC 6): up to three REVERSE-DIRECTION requests at random
+steps of the safety phase, the controller's first broadcast reaching a drawn
+fraction of the modules and its copies lost with a drawn ``controller_drop``
+(healed with the other faults).  The goal stays the distance along +x: after an
+odd number of reversals the soak adds one more at step ``heal_at + 1``, the first
+of the liveness phase, and the liveness bound counts the distance a reversed
+robot may have lost (``liveness_bound``).
 """
 
 from __future__ import annotations
 
 import asyncio
+import math
 import multiprocessing
 import os
 import signal
@@ -43,6 +52,12 @@ WIDTHS = (2, 4, 6, 8, 10, 12)
 WIDTH_WEIGHTS = (25, 25, 20, 14, 10, 6)
 MAX_SIDE = 12
 WATCHDOG = 200  # steps without a move, in either phase, before a deadlock is declared
+REVERSAL_COUNTS = (0, 1, 2, 3)
+REVERSAL_WEIGHTS = (55, 25, 12, 8)  # most runs 0 or 1
+STEPS_PER_UNIT_FASTEST = 8  # no run goes faster (fault-free at best: 9 steps a unit over 20)
+STEPS_PER_UNIT_LIVENESS = 40  # a fault-free robot needs 10.6 to 23.3 steps a unit
+SETTLE = 200  # steps for what the healed faults leave to settle
+REVERSAL_COST = 100  # steps a reversal may take to turn the robot round
 
 
 @dataclass(frozen=True)
@@ -65,10 +80,43 @@ class Case:
     heal_at: int = 1  # the last step of the safety phase
     bound: int = 1000  # steps the liveness phase may take to reach the goal
     stop_at: int | None = None  # stop earlier than heal_at + bound (a shrunk violation)
-    # Controller requests (SPEC 6) at given steps, once the controller exists:
-    # ``draw_controller_requests`` is the hook that will draw them.
-    controller: tuple = ()
+    # REVERSE-DIRECTION requests (SPEC 6) at these steps of the safety phase (drawn
+    # by ``draw_controller_requests``); after an odd number, one more at heal_at + 1.
+    reversals: tuple[int, ...] = ()
+    reach: float = 1.0  # the fraction of the modules the first broadcast reaches
+    controller_drop: float = 0.0  # a fault: healed at heal_at with the others
     name: str = "soak case"
+
+    def __post_init__(self) -> None:
+        if list(self.reversals) != sorted(set(self.reversals)) or any(
+            not 1 <= r <= self.heal_at for r in self.reversals
+        ):
+            raise ValueError(
+                f"reversals: distinct increasing steps from 1 to heal_at ({self.heal_at}),"
+                f" got {self.reversals}"
+            )
+        if not 0.0 < self.reach <= 1.0:
+            raise ValueError(f"reach: must be above 0 and at most 1, got {self.reach}")
+
+    @property
+    def requests(self) -> tuple[int, ...]:
+        """The steps of every reversal request of the run: the drawn ones, and after an
+        odd number of them one at ``heal_at + 1``, so that the robot ends going +x."""
+        if len(self.reversals) % 2:
+            return (*self.reversals, self.heal_at + 1)
+        return self.reversals
+
+    @property
+    def reversed_steps(self) -> int:
+        """Steps of the safety phase with the robot asked to go -x (from an odd-numbered
+        request to the next, or to the end of the phase)."""
+        r = self.requests
+        return sum(r[i + 1] - r[i] for i in range(0, len(r) - 1, 2))
+
+    @property
+    def drawn_bound(self) -> int:
+        """The liveness bound of this case as the soak draws it (``liveness_bound``)."""
+        return liveness_bound(self.goal, len(self.requests), self.reversed_steps)
 
     @property
     def modules(self) -> int:
@@ -87,6 +135,7 @@ class Case:
     def faults(self) -> dict[str, Any]:
         return {
             "drop": self.drop,
+            "controller_drop": self.controller_drop,
             "duplicate": self.duplicate,
             "delay_max": self.delay_max,
             "mailbox_capacity": self.mailbox_capacity,
@@ -96,12 +145,21 @@ class Case:
             "move_delay_max": self.move_delay_max,
         }
 
+    def steering(self) -> dict[str, Any]:
+        """The controller's columns of the row: ``reach``, and ``requests``, the steps of
+        every reversal request (the drawn ones and any added at ``heal_at + 1``)."""
+        return {"reach": self.reach, "requests": " ".join(map(str, self.requests))}
+
     def scenario(self) -> Scenario:
         """This case as a scenario (the same run under ``robomotion run``)."""
         a, b, c = self.sides
         world: dict[str, Any] = (
             {"shape": "cube", "size": a} if a == b == c else {"shape": "box", "sides": [a, b, c]}
         )
+        steering: dict[str, Any] = {}
+        if self.requests:
+            steering["controller"] = {"reach": self.reach}
+            steering["control"] = [{"request": "reverse", "at": at} for at in self.requests]
         runtime: dict[str, Any] = {}
         if self.model == "asynchronous":
             if self.latency is not None:
@@ -124,6 +182,7 @@ class Case:
                 },
                 "faults": self.faults(),
                 "runtime": runtime,
+                **steering,
             },
             source=self.name,
         )
@@ -134,7 +193,12 @@ class Case:
         on = [
             f"{k} {v}" for k, v in self.faults().items() if v and (k != "move_delay_max" or v > 1)
         ]
-        return f"{shape}, {self.model}, seed {self.seed}; " + (", ".join(on) or "no faults")
+        text = f"{shape}, {self.model}, seed {self.seed}; " + (", ".join(on) or "no faults")
+        if self.reversals:
+            added = f" (and {self.heal_at + 1} added)" if len(self.reversals) % 2 else ""
+            reach = f", reach {self.reach}" if self.reach < 1 else ""
+            text += f"; reversals at {', '.join(map(str, self.reversals))}{added}{reach}"
+        return text
 
 
 def _choose(rng: Any, values: Sequence[int], weights: Sequence[int], most: int) -> int:
@@ -182,25 +246,40 @@ def draw_case(soak_seed: int, index: int, max_side: int = MAX_SIDE) -> Case:
         latency=latency,
         period_jitter=period_jitter,
         heal_at=rng.randint(1, 30 * goal),
-        bound=liveness_bound(goal),
         name=f"soak seed {soak_seed} run {index}",
     )
-    requests = draw_controller_requests(stream(soak_seed, f"soak/controller/{index}"), case)
-    return replace(case, controller=requests)
+    steered = draw_controller_requests(stream(soak_seed, f"soak/controller/{index}"), case)
+    case = replace(case, **steered)
+    return replace(case, bound=case.drawn_bound)
 
 
-def liveness_bound(goal: int) -> int:
-    """Steps the liveness phase may take: a fault-free robot needs 12 to 19 steps a
-    unit (serial to synchronous), plus what the healed faults leave to settle."""
-    return 40 * goal + 200
+def liveness_bound(goal: int, reversals: int = 0, reversed_steps: int = 0) -> int:
+    """Steps the liveness phase may take: 40 a unit (a fault-free robot needs 10.6 to
+    23.3, serial to synchronous) for the goal and for the distance a reversed robot may have
+    lost (at most 1 unit every 8 steps it went -x in the safety phase), 200 for what
+    the healed faults leave to settle, and 100 for each reversal to turn it round."""
+    lost = math.ceil(reversed_steps / STEPS_PER_UNIT_FASTEST)
+    return STEPS_PER_UNIT_LIVENESS * (goal + lost) + SETTLE + REVERSAL_COST * reversals
 
 
-def draw_controller_requests(rng: Any, case: Case) -> tuple:
-    """The hook for controller requests (SPEC 6): REVERSE-DIRECTION and
-    CHANGE-DIRECTION at random steps of the safety phase, drawn from ``rng`` (a
-    stream of its own, so drawing them shifts no other parameter).  There is no
-    controller yet: none are drawn, and ``Case.scenario`` has nowhere to put them."""
-    return ()
+def draw_controller_requests(rng: Any, case: Case) -> dict[str, Any]:
+    """The controller's part of ``case`` (SPEC 6), drawn from ``rng``, a stream of its
+    own (so drawing it shifts no other parameter): 0 to 3 REVERSE-DIRECTION requests
+    (most runs 0 or 1) at distinct random steps of the safety phase ``1 .. heal_at``;
+    for a steered run, the first broadcast's ``reach`` (1 half the time, else 0.05 to
+    1) and ``controller_drop`` (0 a quarter of the time, else up to 0.5).  Turns
+    (CHANGE-DIRECTION) are not implemented, so none are drawn."""
+    count = rng.choices(REVERSAL_COUNTS, REVERSAL_WEIGHTS)[0]
+    count = min(count, case.heal_at)
+    if not count:
+        return {"reversals": (), "reach": 1.0, "controller_drop": 0.0}
+    steps = tuple(sorted(rng.sample(range(1, case.heal_at + 1), count)))
+    reach = 1.0 if rng.random() < 0.5 else round(rng.uniform(0.05, 1.0), 3)
+    return {
+        "reversals": steps,
+        "reach": reach,
+        "controller_drop": _maybe(rng, 0.25, lambda: rng.uniform(0.0, 0.5)),
+    }
 
 
 # -- one run ----------------------------------------------------------------------------------
@@ -219,6 +298,9 @@ ROW_COLUMNS = (
     "pause",
     "pause_max",
     "move_delay_max",
+    "controller_drop",
+    "reach",
+    "requests",
     "heal_at",
     "bound",
     "steps",
@@ -260,14 +342,22 @@ class CaseResult:
     first_violation: dict[str, Any] | None = None
     stuck: dict[str, Any] | None = None
     details: dict[str, Any] = field(default_factory=dict)
+    interrupted: bool = False  # stopped at a step boundary when asked (``should_stop``)
 
 
 def run_case(
-    case: Case, *, index: int = -1, command: str = "", trace_path: str | None = None
+    case: Case,
+    *,
+    index: int = -1,
+    command: str = "",
+    trace_path: str | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> CaseResult:
-    """Run ``case`` in this process, both phases; its row and failure report."""
+    """Run ``case`` in this process, both phases; its row and failure report.
+    ``should_stop`` is asked at every step boundary: when it says so, the run ends
+    there (``CaseResult.interrupted``; its trace is marked incomplete)."""
     sim = case.scenario().to_simulation(trace_path=trace_path)
-    outcome = asyncio.run(sim.run())
+    outcome = asyncio.run(sim.run(should_stop=should_stop))
     m = outcome.metrics
     kind = classify(case, outcome)
     steps = m["steps"]
@@ -279,6 +369,7 @@ def run_case(
         "model": case.model,
         "seed": case.seed,
         **case.faults(),
+        **case.steering(),
         "heal_at": case.heal_at,
         "bound": case.bound,
         "steps": steps,
@@ -292,7 +383,7 @@ def run_case(
         "wall_seconds": round(m["wall_seconds"], 3),
         "command": command,
     }
-    result = CaseResult(row, kind)
+    result = CaseResult(row, kind, interrupted=outcome.interrupted)
     if outcome.violations:
         v = outcome.violations[0]
         result.first_violation = {
@@ -334,6 +425,7 @@ def error_result(case: Case, index: int, command: str, why: str) -> CaseResult:
         model=case.model,
         seed=case.seed,
         **case.faults(),
+        **case.steering(),
         heal_at=case.heal_at,
         bound=case.bound,
         outcome=ERROR,
@@ -527,7 +619,10 @@ def markdown(results: Mapping[int, CaseResult], summary: Mapping[str, Any], comm
         "",
         "Each run: a safety phase under the drawn faults, every step checked, to step",
         "`heal_at`; then the faults are healed and the goal must be reached within `bound`",
-        "more steps (a stall of 200 steps is a deadlock).",
+        "more steps (a stall of 200 steps is a deadlock).  A steered run sends",
+        "REVERSE-DIRECTION at the steps in `requests`: the drawn ones, and after an odd",
+        "number of them one more at `heal_at + 1`, so that it ends going +x; its bound",
+        "counts the distance it may have lost going -x and 100 steps a request.",
         "",
         "| runs | ok | violations | deadlocks | too slow | errors | reached in safety"
         " | reached in liveness | liveness steps / bound, max | largest robot | wall time |",
