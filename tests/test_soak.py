@@ -396,6 +396,49 @@ def test_a_replay_stops_at_the_next_step_boundary_on_a_signal(
     assert not Path(f"{trace}.part").exists()
 
 
+@pytest.mark.parametrize("after", [0.0, 0.05, 0.15, 0.4, 0.8])
+def test_a_replay_interrupted_at_any_moment_from_start_up_on_gives_one_line(
+    tmp_path: Path, after: float
+) -> None:
+    """A Ctrl-C while the command still starts up (from its first line, once the
+    console script holds the signals), or once the run goes: never a traceback, exit
+    130, one ``robomotion: interrupted (SIGINT) ...`` line."""
+    trace = tmp_path / "t.jsonl"
+    proc = subprocess.Popen(
+        [*robomotion(), "soak", "--seed", str(SUITE_SEED), "--replay", "43",
+         "--trace", str(trace)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while not holds_signals(proc.pid) and proc.poll() is None:
+            assert time.monotonic() < deadline, "the command never started"
+            time.sleep(0.001)
+        time.sleep(after)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    (line,) = stderr.strip().splitlines()
+    assert line.startswith("robomotion: interrupted (SIGINT)")
+    assert not Path(f"{trace}.part").exists()
+
+
+def holds_signals(pid: int) -> bool:
+    """Has the console script's first line run (a handler for SIGTERM installed)?
+    Before it Python itself still starts, and no code of ours runs."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+
+
 def running_in_group(pgid: int) -> list[int]:
     """Processes of the group still running (a zombie has ended: it only waits to be
     reaped by init, the command's own children all were)."""
