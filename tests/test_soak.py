@@ -210,7 +210,8 @@ def test_rows_come_in_index_order_and_do_not_depend_on_the_number_of_jobs() -> N
 @pytest.mark.slow
 def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Path) -> None:
     """The first 30 runs of the committed soak, in worker processes, as a user runs
-    it: all reach their goal, and the table lists every run with its command."""
+    it (steered ones among them): all reach their goal, and the table lists every run
+    with its command."""
     out = tmp_path / "soak"
     done = subprocess.run(
         [*robomotion(), "soak", "--runs", "30", "--seed", str(SUITE_SEED), "--out", str(out),
@@ -226,6 +227,10 @@ def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Pa
     assert [int(r["index"]) for r in rows] == list(range(30))
     assert all(r["command"] == f"robomotion soak --seed 7 --replay {i}" for i, r in enumerate(rows))
     assert {r["model"] for r in rows} == {"serial", "synchronous", "asynchronous"}
+    steered = [r for r in rows if r["requests"]]  # controller requests among them, all reached
+    assert len(steered) >= 10 and all(len(r["requests"].split()) % 2 == 0 for r in steered)
+    assert any(float(r["reach"]) < 1 for r in steered)
+    assert any(float(r["controller_drop"]) > 0 for r in steered)
     page = (out / "soak.md").read_text()
     assert "robomotion soak --runs 30 --seed 7" in page and "None." in page
     # The same runs as the first 30 rows of the committed 1,000-run table.
