@@ -24,7 +24,9 @@ COMPILED = [
     "robomotion_actors.runtime.synchronous",
     "robomotion_actors.runtime.asynchronous",
     "robomotion_actors.transport.inprocess",
+    "robomotion_actors.transport.mail",
     "protocols.qr",
+    "protocols.codec",
 ]
 
 DIRECTIVES = {

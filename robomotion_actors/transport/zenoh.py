@@ -31,9 +31,10 @@ from typing import Any
 
 import msgpack
 
-from protocols import codec
-
 from .base import Transport
+from .mail import Letter, MailError
+from .mail import pack_mail as pack_mail  # the services' door to mail
+from .mail import unpack_mail as _unpack_mail
 
 KEY_ENV = "ROBOMOTION_ZENOH_KEY"  # the run's secret key (hex), never logged
 MAC_BYTES = 16
@@ -153,48 +154,13 @@ class Sealer:
 
 # -- mail: actor messages between hosts ------------------------------------------------------------
 
-# One actor message in flight between hosts:
-# (sent in round, src, stamp, dest, face, envelope, due).
-Letter = tuple[int, int, int, int, int, tuple, int]
-
-
-def pack_mail(letters: list[Letter]) -> tuple[bytes, bytes]:
-    """The payload of a ``MAIL`` frame: one ``encode_batch`` frame of
-    ``(dest, face, envelope)`` and, beside it, the ints ``(sent, src, stamp, due)``
-    of each message."""
-    batch = codec.encode_batch([(d, f, e) for _, _, _, d, f, e, _ in letters])
-    meta = msgpack.packb([x for s, src, st, _, _, _, due in letters for x in (s, src, st, due)])
-    return batch, meta
-
 
 def unpack_mail(payload: Any, n_modules: int) -> list[Letter]:
-    """The letters of a ``MAIL`` payload; :class:`FrameError` if malformed."""
-    if type(payload) is not tuple or len(payload) != 2:
-        raise FrameError("malformed", "mail is [batch, meta]")
-    batch, meta = payload
-    if type(batch) is not bytes or type(meta) is not bytes:
-        raise FrameError("malformed", "mail parts must be bytes")
+    """The letters of a ``MAIL`` payload (:mod:`.mail`); :class:`FrameError` if malformed."""
     try:
-        items = codec.decode_batch(batch)
-        ints = msgpack.unpackb(meta, use_list=False)
-    except codec.CodecError as e:
+        return _unpack_mail(payload, n_modules)
+    except MailError as e:
         raise FrameError("malformed", str(e)) from None
-    except Exception as e:
-        raise FrameError("malformed", f"mail meta: {type(e).__name__}") from None
-    n = len(items)
-    if type(ints) is not tuple or len(ints) != 4 * n:
-        raise FrameError("malformed", "mail meta must hold 4 ints a message")
-    if not n:
-        return []
-    if any(type(x) is not int for x in ints) or min(ints) < 0:
-        raise FrameError("malformed", "mail meta must be non-negative ints")
-    sent, src, stamp, due = ints[0::4], ints[1::4], ints[2::4], ints[3::4]
-    dests, faces, envs = zip(*items, strict=True)
-    if max(src) >= n_modules or max(dests) >= n_modules:
-        raise FrameError("malformed", "a module id is out of range")
-    if any(d <= s for s, d in zip(sent, due, strict=True)):
-        raise FrameError("malformed", "a message is due before it was sent")
-    return list(zip(sent, src, stamp, dests, faces, envs, due, strict=True))
 
 
 def _sent_src(letter: Letter) -> tuple[int, int]:
