@@ -164,7 +164,7 @@ class Host:
             rt.start_local()
             rt.transport.flush()  # the mail of round 0 (sent by on_start)
         self._wait_mail(k)
-        requests = rt.turns(k + 1)
+        requests = rt.take_turns(k + 1)
         changes, rt.role_changes = rt.role_changes, []
         rt.transport.flush()
         self.node.send(AUTHORITY, REQ, (k + 1, requests, changes, rt.message_counters()))

@@ -87,7 +87,7 @@ class ShardRuntime(SynchronousRuntime):
             self.wake(modules[mid])
         self.role_changes.clear()
 
-    def turns(self, t: int) -> list:
+    def take_turns(self, t: int) -> list:
         """Round ``t`` up to the requests: deliver what is due, take the turns of
         this host's awake modules (in id order); return the move requests."""
         self.t = t
