@@ -31,7 +31,9 @@ def mail_payload(frame: bytes, rng: random.Random) -> tuple[bytes, bytes]:
     except Exception:
         claimed = rng.randrange(1, 5)
     claimed = min(claimed, 10_000)
-    ints = [x for _ in range(claimed) for x in (1, rng.randrange(N), 0, 2)]
+    # the per-message ints in columns: every sent round, then every sender, stamp and due step
+    srcs = [rng.randrange(N) for _ in range(claimed)]
+    ints = [1] * claimed + srcs + [0] * claimed + [2] * claimed
     return frame, msgpack.packb(ints)
 
 
