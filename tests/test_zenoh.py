@@ -160,6 +160,17 @@ def test_a_zenoh_run_refuses_a_model_it_cannot_reproduce(tmp_path):
     assert r.stderr.startswith("robomotion: ") and "synchronous" in r.stderr
 
 
+def test_a_zenoh_run_refuses_controller_requests_in_one_line(tmp_path):
+    """[[control]] over --transport zenoh is not supported yet: one line, nothing started."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id)
+    s.write_text(s.read_text() + '\n[[control]]\nrequest = "reverse"\nat = 5\n')
+    r = run_cli(["run", str(s), "--model", "synchronous", "--transport", "zenoh"], run_id)
+    assert r.returncode != 0
+    assert r.stderr.strip().count("\n") == 0
+    assert r.stderr.startswith("robomotion: ") and "[[control]]" in r.stderr
+
+
 # -- the fabric's own faults -----------------------------------------------------------------
 
 
