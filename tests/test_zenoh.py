@@ -424,6 +424,32 @@ def test_a_host_delivers_a_bucket_in_the_canonical_order_whatever_the_arrival_or
     assert t.in_flight == 0
 
 
+def test_a_host_runtime_keeps_its_methods_callable_compiled_or_not():
+    """No counter the runtime sets on itself hides a method of the host's runtime (in
+    pure Python an instance attribute would), and a round over one host takes turns."""
+    from robomotion_actors.physics.world import World
+    from robomotion_actors.runs.scenario import Scenario
+    from robomotion_actors.services.shard import ShardRuntime
+
+    s = Scenario.default().override({"world.size": 4, "run.model": "synchronous"})
+    layout = s.world.layout()
+    rt = ShardRuntime(
+        World(layout.cells),
+        layout.roles,
+        shard=0,
+        n_hosts=1,
+        seed=1,
+        faults=s.faults.to_faults(),
+        convex_transitions=s.convex_transitions,
+    )
+    rt.transport.post = lambda h, letters: None
+    for name in ("start_local", "take_turns", "apply", "message_counters", "counters"):
+        assert callable(getattr(rt, name)), name
+    rt.start_local()
+    assert isinstance(rt.take_turns(1), list)
+    assert rt.turns > 0
+
+
 def test_ctrl_c_stops_the_launcher_and_every_process_it_started(tmp_path):
     """SIGINT to robomotion run --transport zenoh mid-run: it exits 130 with one line,
     writes no trace, and no process of the run is left."""
