@@ -110,14 +110,18 @@ def test_a_signal_at_any_moment_of_start_up_or_run_never_gives_a_traceback(
             proc.send_signal(sig)
             _, stderr = finish(proc)
         assert "Traceback" not in stderr, (delay, stderr)
-        assert proc.returncode in (0, 128 + sig), (delay, proc.returncode, stderr)
+        # A signal that comes after the command has finished its work and given back the
+        # default handlers (a loaded machine, the last delay) ends the process by default:
+        # then the trace is there, whole and complete.
+        late = proc.returncode == -sig and trace.exists()
+        assert proc.returncode in (0, 128 + sig) or late, (delay, proc.returncode, stderr)
         assert not Path(str(trace) + ".part").exists()
-        if proc.returncode:
+        if proc.returncode > 0:
             assert len(stderr.strip().splitlines()) == 1, (delay, stderr)
         if trace.exists():  # stopped after the run began: a whole trace, its end marked
             end = list(read_trace(trace))[-1]
             assert end["type"] == "end"
-            assert end.get("incomplete", False) == (proc.returncode != 0)
+            assert end.get("incomplete", False) == (proc.returncode > 0)
 
 
 def test_a_second_ctrl_c_stops_at_once_and_writes_nothing(tmp_path: Path) -> None:
