@@ -24,6 +24,7 @@ from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.builders import cube
 from robomotion_actors.runs.sim import Simulation
 from robomotion_actors.runtime import Context
+from robomotion_actors.runtime.actor import ABORTED, DENIED, MOVED
 
 FRAME = (PX, PY, PZ)  # fwd, side, up: the frame of every L-group in the start cube
 
@@ -191,6 +192,27 @@ def test_a_free_module_keeps_its_newest_order_when_an_older_one_arrives_late():
     dispatch(ep, free, ctx, NY, older, lambda face, env: replies.append(env))
     assert free.order == o.FORWARD
     assert [(env[0], env[2]) for env in replies] == [(REPLY, 501)]  # the late copy is dropped
+
+
+@pytest.mark.parametrize("how", [MOVED, DENIED, ABORTED])
+def test_a_free_module_with_a_move_under_way_takes_no_l_group_place_until_its_outcome(how):
+    """Asked to move (granted but slow, or not yet judged), it is leaving: INIT-LCHILD and
+    INIT-LMAIN get no answer (the asker repeats), and it stays free; once the move's outcome
+    has come, whatever it was, it takes the place it is asked to."""
+    free = path_module()
+    ctx = FakeContext(touching={NZ, NY})
+    free.on_tick(ctx)
+    assert ctx.moves == [(PX, SLIDE)]
+    lchild = (o.LCHILD1, o.BACKEND, *FRAME, 1)
+    lmain = (*FRAME, 0, 0)
+    assert free.on_question(ctx, NZ, o.INIT_LCHILD, lchild) is None
+    assert free.on_question(ctx, NX, o.INIT_LMAIN, lmain) is None
+    assert ctx.became == []
+    free.on_moved(ctx, how)
+    assert free.on_question(ctx, NZ, o.INIT_LCHILD, lchild) == ()
+    assert isinstance(ctx.became[-1], LChild1) and ctx.became[-1].status == o.BACKEND
+    assert free.on_question(ctx, NX, o.INIT_LMAIN, lmain) == ()
+    assert isinstance(ctx.became[-1], LMain)
 
 
 # -- the L-children -----------------------------------------------------------------------------

@@ -253,17 +253,13 @@ def test_soak_seed_7_run_111_reaches_its_goal() -> None:
     assert run_case(draw_case(7, 111)).outcome == OK
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="roles/: a synchronous cube of 4 under loss and delay deadlocks after two reversals "
-    "(soak seed 7 runs 957 and 969, shrunk under docs/soak/); reported, not fixed here",
-)
 @pytest.mark.parametrize("index", [957, 969])
 def test_soak_seed_7_runs_957_and_969_with_two_reversals_reach_their_goal(index: int) -> None:
     """The two deadlocks of the committed soak, as shrunk (``robomotion soak --seed 7
-    --shrink I --out docs/soak``): each scenario should reach its goal.  Strict: once
-    roles/ is fixed this passes, and the xfail must go."""
+    --shrink I --out docs/soak``): each reaches its goal.  Both stalled because a free
+    module took an L-child's place (INIT-LCHILD, from an L-main of the first reversal's
+    direction) while its own slow move was under way: the move then carried it, freed
+    with no order, behind an empty path space where nobody directs it."""
     path = Path(__file__).resolve().parent.parent / f"docs/soak/shrunk-seed7-run{index}.toml"
     outcome = asyncio.run(load_scenario(path).to_simulation().run())
     assert outcome.metrics["reached"] and not outcome.metrics["deadlock"]

@@ -14,7 +14,7 @@ from . import orders as o
 
 
 class Free(Role):
-    __slots__ = ("order", "fwd", "side", "up", "face", "rev")
+    __slots__ = ("order", "fwd", "side", "up", "face", "rev", "moving")
     name = "free"
 
     def __init__(
@@ -32,6 +32,7 @@ class Free(Role):
         self.up = up
         self.face = face
         self.rev = rev  # the count of reversals of whoever gave the order
+        self.moving = False  # a move asked for whose outcome has not come yet
 
     # -- messages -----------------------------------------------------------------------
     def on_question(self, ctx, face, kind, body):
@@ -57,7 +58,14 @@ class Free(Role):
             if self.order != o.FORWARD or ctx.requested or not ctx.can_move(face, PUSH):
                 return None
             ctx.move(face, PUSH)
+            self.moving = True
             return ()
+        if (kind == o.INIT_LMAIN or kind == o.INIT_LCHILD) and self.moving:
+            # On its way out of this place (a move granted, maybe slow, or not yet
+            # judged): it cannot be the L-group module standing here.  Taken on now,
+            # the move would carry it away as a free module without an order, where
+            # nobody directs it.  Not yet: the asker repeats, to whoever is there then.
+            return None
         if kind == o.INIT_LMAIN:
             from .lmain import LMain
 
@@ -84,6 +92,9 @@ class Free(Role):
         return None
 
     def on_moved(self, ctx, how):
+        # Any outcome ends the move under way (a module busy moving is nobody's partner;
+        # one pushed or pulled in the step its own request was denied hears only that).
+        self.moving = False
         code = self.order
         if how == MOVED:
             self.order = o.ENTER if code == o.GOTO_ENTER else o.NONE
@@ -170,6 +181,7 @@ class Free(Role):
         why = ctx.why_not(face, kind)
         if why is None:
             ctx.move(face, kind)
+            self.moving = True
             ctx.stay_awake()
         elif why is not OCCUPIED and why is not NOTHING_TO_PULL:
             # A contact change will not tell me when this becomes possible: look again.
