@@ -352,20 +352,24 @@ def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
+        # Wait for the first finished row, and for the worker of a later run (each run has
+        # a fresh worker process: between two runs there may be none for a moment).
         deadline = time.monotonic() + 120
+        workers: list[int] = []
         while time.monotonic() < deadline:
             rows = read_csv(out / "results.csv")[1] if (out / "results.csv").exists() else []
             if rows and rows[0].get("size") == "4":
-                break
-            time.sleep(0.1)
-        workers = [pid for pid in _children(proc.pid) if "spawn_main" in _cmdline(pid)]
+                workers = [pid for pid in _children(proc.pid) if "spawn_main" in _cmdline(pid)]
+                if workers:
+                    break
+            time.sleep(0.05)
         assert workers, "the sweep runs its run in a worker process"
         proc.send_signal(signum)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
+        proc.communicate()  # reaps it and closes its pipes on every path
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert stderr.strip().splitlines() == [
