@@ -31,7 +31,7 @@ from ..transport.zenoh import (
     FabricError,
 )
 from .fabric import Node
-from .shard import MESSAGE_COUNTERS, recording
+from .shard import recording, run_counters
 
 AUTHORITY = "authority"
 FABRIC_MODELS = ("synchronous", "wallclock")
@@ -166,26 +166,7 @@ class FabricRuntime:
             self._go(False)
             for sender, payload in self._gather(COUNTS, self.t).items():
                 self._counts[sender] = payload[1]
-        total = dict.fromkeys(MESSAGE_COUNTERS, 0)
-        for counts in self._counts.values():
-            for k in MESSAGE_COUNTERS:
-                total[k] += int(counts.get(k, 0))
-        a = self.authority
-        return {
-            "messages_sent": total["messages_sent"],
-            "messages_delivered": total["messages_delivered"],
-            "messages_dropped": total["messages_dropped"],
-            "messages_unroutable": total["messages_unroutable"],
-            "messages_link_broken": total["messages_link_broken"],
-            "messages_stale": total["messages_stale"],
-            "mailbox_overflow": total["mailbox_overflow"],
-            "moves_granted": a.granted,
-            "moves_denied": sum(a.denied.values()),
-            "moves_aborted": a.aborted,
-            "turns": total["turns"],
-            "controller_delivered": total["controller_delivered"],
-            "controller_dropped": total["controller_dropped"],
-        }
+        return run_counters(self._counts.values(), self.authority)
 
     def stop(self) -> dict[str, Any]:
         """Tell every host to stop; their final reports by host name."""

@@ -36,6 +36,23 @@ MESSAGE_COUNTERS = (
 )
 
 
+def run_counters(host_counts, authority) -> dict[str, int]:
+    """The in-process run's counters (``Runtime.counters``, in its key order): the message
+    and turn counters summed over the hosts' reports, the moves from the authority."""
+    total = dict.fromkeys(MESSAGE_COUNTERS, 0)
+    for counts in host_counts:
+        for k in MESSAGE_COUNTERS:
+            total[k] += int(counts.get(k, 0))
+    turns = MESSAGE_COUNTERS.index("turns")
+    return {
+        **{k: total[k] for k in MESSAGE_COUNTERS[:turns]},
+        "moves_granted": authority.granted,
+        "moves_denied": sum(authority.denied.values()),
+        "moves_aborted": authority.aborted,
+        **{k: total[k] for k in MESSAGE_COUNTERS[turns:]},
+    }
+
+
 def shard_of(n_modules: int, n_hosts: int) -> bytes:
     """Module id -> host index: contiguous blocks of ids (slices along ``x`` in a
     cube's layout), so most face links stay inside one host."""

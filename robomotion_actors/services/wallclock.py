@@ -34,7 +34,7 @@ from ..transport.zenoh import (
     unpack_mail,
 )
 from .authority import AUTHORITY, FabricRuntime, host_name
-from .shard import MESSAGE_COUNTERS, shard_of
+from .shard import run_counters, shard_of
 
 BEGIN, END, STALE = -1, -2, -3  # markers in a step's events
 STALE_VIEW = "stale view: the neighbourhood changed since the host saw it"
@@ -323,20 +323,7 @@ class WallFabricRuntime(FabricRuntime):
             self._finals = {s: p[1] for s, p in self._gather_final().items()}
             for h, f in self._finals.items():
                 self._counts[h] = f.get("counters", {})
-        total = dict.fromkeys(MESSAGE_COUNTERS, 0)
-        for counts in self._counts.values():
-            for k in MESSAGE_COUNTERS:
-                total[k] += int(counts.get(k, 0))
-        a = self.authority
-        return {
-            **{k: total[k] for k in MESSAGE_COUNTERS[: MESSAGE_COUNTERS.index("turns")]},
-            "moves_granted": a.granted,
-            "moves_denied": sum(a.denied.values()),
-            "moves_aborted": a.aborted,
-            "turns": total["turns"],
-            "controller_delivered": total["controller_delivered"],
-            "controller_dropped": total["controller_dropped"],
-        }
+        return run_counters(self._counts.values(), self.authority)
 
     def _gather_final(self) -> dict[str, Any]:
         got: dict[str, Any] = {}
