@@ -122,8 +122,9 @@ def authority(
         write_json_atomically(result, doc)
     else:
         typer.echo(one_line_json(doc))
-    m = outcome.metrics
-    if not (m["reached"] and m["violations"] == 0 and not m["deadlock"]):
+    from robomotion_actors.runs.sim import succeeded
+
+    if not succeeded(outcome.metrics):  # the rule of robomotion run (a baseline's too)
         raise typer.Exit(1)
 
 

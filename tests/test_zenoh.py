@@ -150,6 +150,22 @@ def test_a_synchronous_run_over_zenoh_gives_the_in_process_trace(tmp_path, hosts
     assert trace_hash(trace) == in_process_trace
 
 
+def test_a_waterflow_run_over_zenoh_gives_the_in_process_trace(tmp_path):
+    """The hosts build the scenario's algorithm (here the Waterflow baseline), not
+    Robomotion's roles: 2 hosts write the in-process synchronous trace."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id, size=4)
+    s.write_text('algorithm = "waterflow"\n' + s.read_text())
+    inproc = tmp_path / "in.jsonl"
+    r = subprocess.run([*CLI, "run", str(s), "--trace", str(inproc), "--json"],
+                       capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT)  # fmt: skip
+    over = tmp_path / "z.jsonl"
+    z = run_cli(["run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(over),
+                 "--json"], run_id)  # fmt: skip
+    assert z.returncode == r.returncode, z.stderr
+    assert trace_hash(over) == trace_hash(inproc)
+
+
 def test_a_zenoh_run_refuses_a_model_it_cannot_reproduce(tmp_path):
     """--transport zenoh with the serial model is a one-line error, and starts nothing."""
     run_id = new_run_id()

@@ -90,7 +90,7 @@ class Host:
         else:
             from ..physics.world import World
 
-            layout = s.world.layout()
+            layout = s.world.layout(s.algorithm)
             self.rt = ShardRuntime(
                 World(layout.cells),
                 layout.roles,

@@ -191,7 +191,7 @@ class WallHost:
     def build(self, s: Any) -> ShardWallClock:
         from ..physics.world import World
 
-        layout = s.world.layout()
+        layout = s.world.layout(s.algorithm)
         h = self.host
         rt = ShardWallClock(
             World(layout.cells),
