@@ -207,6 +207,34 @@ def test_rows_come_in_index_order_and_do_not_depend_on_the_number_of_jobs() -> N
         assert {k: a.row[k] for k in DETERMINED} == {k: b.row[k] for k in DETERMINED}
 
 
+def _dies_on_run_2(conn) -> None:  # a soak worker that crashes on run 2 (spawned: module level)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while (task := conn.recv()) is not None:
+        soak_seed, index, max_side = task
+        if index == 2:
+            os._exit(7)
+        conn.send((index, soak.soak_run(soak_seed, index, max_side)))
+
+
+def test_a_worker_that_dies_makes_its_run_an_error_row_and_a_fresh_worker_goes_on() -> None:
+    """A worker process killed by a bug of its own: its run is an error row naming the exit
+    code, every other run is the run it would have been, and no worker is left behind."""
+    import multiprocessing
+
+    before = {p.pid for p in multiprocessing.active_children()}
+    crashed = run_soak(5, 4, jobs=1, max_side=4, worker=_dies_on_run_2)
+    plain = run_soak(5, 4, jobs=1, max_side=4)
+    assert list(crashed) == [0, 1, 2, 3]
+    assert crashed[2].outcome == soak.ERROR
+    assert crashed[2].details["error"] == "the worker process died (exit code 7)"
+    assert crashed[2].row["command"] == soak.replay_command(5, 2, 4)
+    for i in (0, 1, 3):
+        assert {k: crashed[i].row[k] for k in DETERMINED} == {
+            k: plain[i].row[k] for k in DETERMINED
+        }
+    assert {p.pid for p in multiprocessing.active_children()} <= before
+
+
 @pytest.mark.slow
 def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Path) -> None:
     """The first 30 runs of the committed soak, in worker processes, as a user runs

@@ -457,15 +457,16 @@ class Workers:
     """``jobs`` worker processes, owned here: every one is stopped on every path
     (the end, an error, an interrupt), as a nursery does."""
 
-    def __init__(self, jobs: int) -> None:
+    def __init__(self, jobs: int, target: Callable[[Any], None] | None = None) -> None:
         self.jobs = jobs
+        self._target = target or _worker  # what a worker process runs (tests replace it)
         self._spawn = multiprocessing.get_context("spawn")
         self._procs: dict[Any, Any] = {}  # connection -> process
         self.abort = False  # stop the workers at once on exit, not after their run
 
     def start_one(self) -> Any:
         parent, child = self._spawn.Pipe(duplex=True)
-        proc = self._spawn.Process(target=_worker, args=(child,), daemon=True)
+        proc = self._spawn.Process(target=self._target, args=(child,), daemon=True)
         proc.start()
         child.close()
         self._procs[parent] = proc
@@ -507,17 +508,20 @@ def run_soak(
     max_side: int = MAX_SIDE,
     on_result: Callable[[dict[int, CaseResult]], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    worker: Callable[[Any], None] | None = None,
 ) -> dict[int, CaseResult]:
     """Runs ``0 .. runs - 1`` of the soak of ``soak_seed`` in ``jobs`` worker
     processes (default: the number of cores); the results by index.
 
     ``on_result(results so far)`` is called after each run; when ``should_stop()``
-    says so, no further run is started and the running ones are stopped."""
+    says so, no further run is started and the running ones are stopped.  A worker
+    process that dies mid-run makes that run an error row, and a fresh worker
+    takes its place (``worker``: what each process runs, ``_worker`` by default)."""
     jobs = max(1, min(jobs or os.cpu_count() or 1, runs)) if runs else 0
     results: dict[int, CaseResult] = {}
     todo = iter(range(runs))
     busy: dict[Any, int] = {}  # worker connection -> the index it runs
-    with Workers(jobs) as workers:
+    with Workers(jobs, worker) as workers:
 
         def give(conn: Any) -> bool:
             index = next(todo, None)
