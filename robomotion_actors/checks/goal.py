@@ -6,6 +6,16 @@ distance travelled is measured from the replayed cells, and whether invariant
 violations are a result (a baseline) or a failure (Robomotion).  A scenario that
 defines distance along a route (reversal, turns) or another algorithm extends it
 here, and ``verify`` follows.
+
+A route (the header's ``route``: legs of a direction ``+x``, ``-x``, ``+y`` or
+``-y`` and a length) is measured as README's steering section defines it, with
+this module's own code: leg 1 starts at the centre of mass of step 0; a leg is
+done at the first step at which the centre of mass has come its length along the
+leg's direction from where the leg started; the next leg starts at that step's
+centre of mass.  The distance travelled is the lengths of the legs done plus the
+progress on the current leg (after the last: all but the last, plus the progress
+on the last); the goal is the sum of the lengths.  Without a route the goal is
+the one leg ``+x`` of ``run.goal`` units, which is SPEC 7's measure.
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ class Expectations:
     n: int
     algorithm: str = "robomotion"
     monitor_every: int = 1
+    route: tuple[tuple[str, int], ...] = ()  # the legs (direction, length); () : none
 
     @property
     def violations_allowed(self) -> bool:
@@ -54,6 +65,97 @@ class Expectations:
             return False
         return self.progress(sum_x, start_sum_x) >= self.goal * self.n
 
+    def tracker(self, sum_x: int, sum_y: int) -> Tracker:
+        """Follows a replay step by step from the sums of coordinates at step 0."""
+        return Tracker(self, sum_x, sum_y)
+
+
+_AXIS_SIGN = {"+x": (0, 1), "-x": (0, -1), "+y": (1, 1), "-y": (1, -1)}
+
+
+class Tracker:
+    """How far a replayed run has come, fed the sums of the modules' ``x`` and ``y``
+    (``n`` times the centre of mass) at the end of every step, in order."""
+
+    def __init__(self, expect: Expectations, sum_x: int, sum_y: int) -> None:
+        self.expect = expect
+        self.start = (sum_x, sum_y)  # where the current leg began
+        self.now = (sum_x, sum_y)
+        self.x0 = sum_x
+        self.done: list[int] = []  # the step at which each leg was done
+        self.reached_at: int | None = None
+
+    def _leg(self) -> tuple[int, int, int]:
+        legs = self.expect.route
+        direction, length = legs[min(len(self.done), len(legs) - 1)]
+        axis, sign = _AXIS_SIGN[direction]
+        return axis, sign, length
+
+    def _along(self) -> int:
+        axis, sign, _ = self._leg()
+        return sign * (self.now[axis] - self.start[axis])
+
+    def see(self, t: int, sum_x: int, sum_y: int) -> bool:
+        """Take step ``t``; whether the goal is reached at this step (first time only)."""
+        self.now = (sum_x, sum_y)
+        if self.reached_at is not None:
+            return False
+        e = self.expect
+        if not e.route:
+            if e.reached(sum_x, self.x0):
+                self.reached_at = t
+                return True
+            return False
+        _, _, length = self._leg()
+        if self._along() >= length * e.n:
+            self.done.append(t)
+            if len(self.done) == len(e.route):
+                self.reached_at = t
+                return True
+            self.start = self.now
+        return False
+
+    @property
+    def distance(self) -> float:
+        e = self.expect
+        if not e.route:
+            return e.distance(self.now[0], self.x0)
+        before = sum(length for _, length in e.route[: min(len(self.done), len(e.route) - 1)])
+        return before + self._along() / e.n
+
+    def legs(self) -> list[dict[str, Any]]:
+        """The route's legs with the step each was done (``None``: not done)."""
+        return [
+            {
+                "direction": d,
+                "length": length,
+                "done_at": self.done[i] if i < len(self.done) else None,
+            }
+            for i, (d, length) in enumerate(self.expect.route)
+        ]
+
+
+def _route(scenario: Mapping[str, Any], goal: Any) -> tuple[tuple[str, int], ...]:
+    route = scenario.get("route")
+    if route is None:
+        return ()
+    if not isinstance(route, list) or not route:
+        raise ScenarioUnreadable(f"the header's route must be a list of legs, got {route!r}")
+    legs = []
+    for leg in route:
+        if not isinstance(leg, Mapping):
+            raise ScenarioUnreadable(f"a leg of the header's route is not a table: {leg!r}")
+        d, length = leg.get("direction"), leg.get("length")
+        if d not in _AXIS_SIGN or not _int(length) or length < 1:
+            raise ScenarioUnreadable(f"a leg of the header's route is not valid: {leg!r}")
+        legs.append((d, length))
+    if goal != sum(length for _, length in legs):
+        raise ScenarioUnreadable(
+            f"run.goal ({goal!r}) is not the sum of the route's lengths "
+            f"({sum(length for _, length in legs)})"
+        )
+    return tuple(legs)
+
 
 def _int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
@@ -74,4 +176,5 @@ def expectations(scenario: Mapping[str, Any], n: int) -> Expectations:
     algorithm = scenario.get("algorithm", "robomotion")
     if not isinstance(algorithm, str):
         raise ScenarioUnreadable(f"algorithm must be a string, got {algorithm!r}")
-    return Expectations(goal=goal, n=n, algorithm=algorithm, monitor_every=every)
+    route = _route(scenario, goal)
+    return Expectations(goal=goal, n=n, algorithm=algorithm, monitor_every=every, route=route)

@@ -54,6 +54,7 @@ class _Lattice:
         self.occ = {c: i for i, c in enumerate(cells)}
         self.packed = {pack(*c): i for i, c in enumerate(cells)}
         self.sum_x = sum(c[0] for c in cells)
+        self.sum_y = sum(c[1] for c in cells)  # (for a route with legs along y)
 
     def occupied(self, p: Cell, movers: tuple[int, ...]) -> bool:
         """SPEC 2's ``occ(p)``: ``p`` holds a module not taking part in this move."""
@@ -78,6 +79,7 @@ class _Lattice:
         self.packed[pack(*dest)] = mid
         self.pos[mid] = dest
         self.sum_x += dest[0] - src[0]
+        self.sum_y += dest[1] - src[1]
         changed.add(pack(*src))
         changed.add(pack(*dest))
 
@@ -230,7 +232,7 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise TraceError(f"{name}: {e}") from None
     convex = scenario.get("convex_transitions") is True
     world = _Lattice(cells)
-    start_x = world.sum_x
+    far = expect.tracker(world.sum_x, world.sum_y)  # the goal: along +x, or a route's legs
     monitor = InvariantMonitor(world.packed, n)
     every = expect.monitor_every
 
@@ -299,7 +301,7 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
             tally(monitor.check(t, changed))
             if changed:
                 last_moved = t
-            now_reached = reached_at is None and expect.reached(world.sum_x, start_x)
+            now_reached = far.see(t, world.sum_x, world.sum_y)
             if now_reached:
                 reached_at = t
             if every and (now_reached or t % every == 0):
@@ -327,13 +329,16 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
         scenario,
         expect,
         steps_total,
-        world.sum_x - start_x,
+        far,
         reached_at,
         actuations,
         by_kind,
         sampled,
     )
     mismatch = _mismatches(metrics, recomputed, scenario, n)
+    if expect.route and "route" not in metrics:
+        why = "a run with a route states each leg and when it was done"
+        mismatch.append({"metric": "route", "recorded": None, "replayed": far.legs(), "why": why})
     if reached_at is not None and (after_goal is not None or steps_total != reached_at):
         mismatch.append(
             {
@@ -351,7 +356,7 @@ def verify_trace(path: str | os.PathLike[str]) -> dict[str, Any]:
         "steps": steps_total,
         "moves": moves,
         "actuations": actuations,
-        "distance": expect.distance(world.sum_x, start_x),
+        "distance": far.distance,
         "modules": n,
         "goal": expect.goal,
         "reached_at": reached_at,
@@ -392,7 +397,7 @@ def _recomputed(
     scenario: dict[str, Any],
     expect: Any,
     t: int,
-    progress: int,
+    far: Any,
     reached_at: int | None,
     actuations: int,
     by_kind: dict[str, int],
@@ -406,7 +411,7 @@ def _recomputed(
         "modules": n,
         "goal": expect.goal,
         "steps": t,
-        "distance": progress / n,
+        "distance": far.distance,
         "reached": reached_at is not None,
         "steps_per_unit": t / expect.goal if expect.goal else None,
         "sam": actuations / (t * n) if t and n else 0.0,
@@ -419,6 +424,8 @@ def _recomputed(
     }
     if isinstance(run.get("model"), str):
         figures["model"] = run["model"]
+    if expect.route:
+        figures["route"] = far.legs()
     return figures
 
 

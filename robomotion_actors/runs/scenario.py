@@ -35,6 +35,10 @@
     request = "reverse"       # reverse (turn-left and turn-right: not implemented yet)
     at = 40                   # at this step, or: at_distance = 2.5 (units travelled)
 
+    [[route]]                 # instead of run.goal: legs travelled in order (runs/route.py)
+    direction = "+x"          # +x | -x (+y and -y need turns: not implemented yet)
+    length = 3                # units; the goal is the sum of the legs' lengths
+
 Every table forbids unknown keys. ``load_scenario`` turns every problem (a
 missing file, bad TOML, a bad key or value) into a ``ScenarioError`` whose
 message names the key, such as ``faults.drop: must be between 0 and 1, got 1.5``.
@@ -372,8 +376,9 @@ class ControllerConfig(_Table):
 
 
 class ControlEntry(_Table):
-    """One scheduled request: at a step, or once the robot has travelled a distance (the mean
-    ``x`` of the modules minus its value at step 0, as for the goal)."""
+    """One scheduled request: at a step, or once the robot has travelled a distance (as for
+    the goal: the mean ``x`` of the modules minus its value at step 0, or with a route the
+    distance travelled along it)."""
 
     request: Literal["reverse", "turn-left", "turn-right"]
     at: Positive | None = None
@@ -390,6 +395,26 @@ class ControlEntry(_Table):
     def entry(self) -> tuple[str, int | None, float | None]:
         d = None if self.at_distance is None else float(self.at_distance)
         return (self.request, self.at, d)
+
+
+MAX_LEGS = 64
+
+
+class Leg(_Table):
+    """One leg of a route (``runs/route.py``): ``length`` units towards ``direction``, as
+    the centre of mass goes from where the leg before ended."""
+
+    direction: Literal["+x", "-x", "+y", "-y"]
+    length: Annotated[Positive, AfterValidator(_at_most(MAX_STEPS))]
+
+    @model_validator(mode="after")
+    def _needs_no_turn(self) -> Leg:
+        if self.direction in ("+y", "-y"):
+            raise ValueError(
+                f"a leg along {self.direction} needs a turn (CHANGE-DIRECTION), which is not "
+                "implemented yet; legs go along +x or -x (a reversal between them)"
+            )
+        return self
 
 
 class OutputConfig(_Table):
@@ -441,6 +466,8 @@ class Scenario(_Table):
     zenoh: ZenohConfig = Field(default_factory=ZenohConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
     control: list[ControlEntry] = Field(default_factory=list)
+    # the legs of a route, instead of run.goal (runs/route.py); none: run.goal along +x
+    route: list[Leg] = Field(default_factory=list, max_length=MAX_LEGS)
 
     @model_validator(mode="before")
     @classmethod
@@ -451,6 +478,14 @@ class Scenario(_Table):
             if "convex_transitions" not in data:
                 return {**data, "convex_transitions": True}
         return data
+
+    @model_validator(mode="after")
+    def _one_goal(self) -> Scenario:
+        if self.route and self.run.goal is not None:
+            raise ValueError("give run.goal or [[route]], not both (a route's goal is its length)")
+        if sum(leg.length for leg in self.route) > MAX_STEPS:
+            raise ValueError(f"route: the legs' lengths add up to more than {MAX_STEPS:,}")
+        return self
 
     @model_validator(mode="after")
     def _waterflow_needs_convex(self) -> Scenario:
@@ -479,8 +514,16 @@ class Scenario(_Table):
 
     @property
     def goal(self) -> int:
-        """The distance to travel: ``run.goal``, else the length along ``x`` minus 1."""
+        """The distance to travel: along the route if there is one (the sum of its legs),
+        else ``run.goal``, else the length along ``x`` minus 1."""
+        if self.route:
+            return sum(leg.length for leg in self.route)
         return self.run.goal if self.run.goal is not None else self.world.length - 1
+
+    @property
+    def legs(self) -> list[tuple[str, int]]:
+        """The route's legs as ``(direction, length)`` (empty: no route)."""
+        return [(leg.direction, leg.length) for leg in self.route]
 
     def override(
         self, changes: Mapping[str, Any], source: str = "command-line options"
@@ -509,6 +552,8 @@ class Scenario(_Table):
         (the goal resolved), nothing about where the results go."""
         data = self.model_dump(mode="json", exclude={"output", "zenoh"})
         data["run"]["goal"] = self.goal
+        if not data["route"]:
+            del data["route"]  # (a run without a route keeps the header it always had)
         return data
 
     def to_simulation(
@@ -545,6 +590,7 @@ class Scenario(_Table):
             progress=progress,
             control=[c.entry() for c in s.control],
             controller_options=s.controller.model_dump(),
+            route=s.legs,
             restore=dict(restore) if restore is not None else None,
         )
 
@@ -650,6 +696,7 @@ __all__ = [
     "ControlEntry",
     "ControllerConfig",
     "FaultsConfig",
+    "Leg",
     "OutputConfig",
     "RunConfig",
     "RuntimeConfig",

@@ -3,7 +3,9 @@
 The run ends at the first step ``T`` at which the distance travelled (the mean
 ``x`` of all modules minus its value at step 0) reaches the goal ``D``, when
 ``max_steps`` is reached, or when the progress watchdog sees no move for
-``watchdog`` steps (a deadlock, reported with the stuck L-groups).
+``watchdog`` steps (a deadlock, reported with the stuck L-groups).  A run with a
+route (``runs/route.py``) measures the distance travelled along its legs instead,
+and ends when the last leg is done.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Any
 from ..checks.monitors import FrontSkewMonitor, InvariantMonitor, Violation
 from ..heap import settled
 from ..output.trace import TraceWriter
-from ..physics.lattice import unpack
+from ..physics.lattice import BITS, MASK, OFFSET, unpack
 from ..physics.world import World
 from ..roles import orders as o
 from ..roles.lmain import LMain
@@ -26,6 +28,7 @@ from ..runtime import MODELS
 from ..transport import Faults
 from .builders import Layout
 from .controller import Controller, TunnelOf, tunnel_of_cell
+from .route import Route
 
 MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
 BASELINE_RESULTS = frozenset({"stability"})
@@ -70,6 +73,7 @@ class RunState:
     pending: set[int] = field(default_factory=set)  # cells changed since the last check
     violations: list[Violation] = field(default_factory=list)
     wall: float = 0.0  # wall seconds of the earlier sessions of a resumed run
+    route: Route | None = None  # the legs done and the current one (a run with a route)
 
 
 class Simulation:
@@ -96,6 +100,7 @@ class Simulation:
         control: Sequence[tuple[str, int | None, float | None]] = (),
         controller_options: dict[str, Any] | None = None,
         restore: dict[str, Any] | None = None,
+        route: Sequence[tuple[str, int]] = (),
     ) -> None:
         if model not in MODELS:
             raise ValueError(f"unknown execution model {model!r}; choose from {sorted(MODELS)}")
@@ -103,6 +108,9 @@ class Simulation:
         self.algorithm = algorithm
         self.model = model
         self.seed = seed
+        self.route = [(d, int(length)) for d, length in route]  # legs instead of a goal along +x
+        if self.route:
+            goal = sum(length for _, length in self.route)
         self.goal = goal
         self.max_steps = max_steps
         self.faults = faults or Faults()
@@ -124,6 +132,8 @@ class Simulation:
             },
             "faults": dataclasses.asdict(self.faults),
         }
+        if route and scenario is None:
+            self.scenario["route"] = [{"direction": d, "length": k} for d, k in self.route]
         self.progress = progress
         self.trace: TraceWriter | None = None  # opened by ``run`` unless given (a resume)
         self.checkpoints: Any = None  # ``save(simulation)`` every ``every`` steps, if set
@@ -208,11 +218,15 @@ class Simulation:
                     rt.start()
                     rt.role_changes.clear()
                     self.state = RunState(world.sum_x, violations=initial)
+                    if self.route:
+                        self.state.route = Route(self.route, n, (world.sum_x, _sum_y(world)))
                 st = self.state
                 assert st is not None
                 x0 = st.x0
                 violations = st.violations
                 target = None if self.goal is None else self.goal * n
+                route = st.route
+                with_y = route is not None and route.needs_y
                 reached = False
                 deadlock = None
                 authority = rt.authority
@@ -229,7 +243,12 @@ class Simulation:
                         break
                     moves = await rt.advance()
                     t = st.t = rt.t
-                    while control and _due(control[0], t, (world.sum_x - x0) / n):
+                    if route is not None:
+                        reached = route.update(t, world.sum_x, _sum_y(world) if with_y else 0)
+                        distance = route.distance
+                    else:
+                        distance = (world.sum_x - x0) / n
+                    while control and _due(control[0], t, distance):
                         controller.request(control.pop(0)[0], t)
                     controller.step(t)
                     changed = authority.take_changed()
@@ -242,14 +261,16 @@ class Simulation:
                         if skew is not None:
                             skew.update(rt.role_changes)
                         rt.role_changes = []
-                    reached = target is not None and world.sum_x - x0 >= target
+                    if route is None:
+                        reached = target is not None and world.sum_x - x0 >= target
                     if monitor is not None:
                         st.pending |= changed
                         if reached or t % self.monitor_every == 0:
                             violations.extend(monitor.check(t, st.pending))
                             st.pending = set()
                     if self.progress is not None:
-                        self.progress(t, (world.sum_x - x0) / n)
+                        far = route.distance if route is not None else (world.sum_x - x0) / n
+                        self.progress(t, far)
                     if reached:
                         break
                     st.idle = 0 if (moves or authority.in_flight) else st.idle + 1
@@ -265,8 +286,11 @@ class Simulation:
             if monitor is not None and st.pending:
                 violations.extend(monitor.check(t, st.pending))
             wall = st.wall + time.perf_counter() - started
-            metrics = self.metrics(t, (world.sum_x - x0) / n, reached, violations, wall)
+            far = st.route.distance if st.route is not None else (world.sum_x - x0) / n
+            metrics = self.metrics(t, far, reached, violations, wall)
             metrics["deadlock"] = deadlock is not None
+            if st.route is not None:
+                metrics["route"] = st.route.record()
             metrics["control"] = self.controller.records()
             # How far a tunnel's L-groups reach past the tunnel below (checks/monitors/skew.py).
             metrics["front_skew"] = skew.worst if skew is not None else None
@@ -340,6 +364,11 @@ class Simulation:
                     }
                 )
         return {"step": t, "idle_steps": self.watchdog, "lgroups": stuck}
+
+
+def _sum_y(world) -> int:
+    """The sum of the modules' ``y`` (read from the positions: the world keeps only ``x``'s)."""
+    return sum((c >> BITS) & MASK for c in world.pos) - OFFSET * len(world.pos)
 
 
 def _due(entry: tuple[str, int | None, float | None], t: int, distance: float) -> bool:
