@@ -333,6 +333,11 @@ class ProgressBar:
         self.bar.stop()
 
 
+def _leg_done(step: int | None) -> str:
+    """A route leg's row in the summary: the step at which it was done."""
+    return "not done" if step is None else f"done at step {step}"
+
+
 def _summary(
     s: Scenario,
     outcome: Any,
@@ -357,6 +362,10 @@ def _summary(
         ("world", f"{s.world.describe()} ({m['modules']} modules)"),
         ("model, seed", f"{m['model']}, {m['seed']}"),
         ("goal D", f"{m['goal']} units"),
+        *[
+            (f"  leg {i}: {leg['direction']} {leg['length']}", _leg_done(leg["done_at"]))
+            for i, leg in enumerate(m.get("route", ()), 1)
+        ],
         ("steps T", str(m["steps"])),
         ("distance travelled", f"{m['distance']:.3f}"),
         ("reached", "yes" if m["reached"] else "no"),

@@ -12,7 +12,9 @@ import json
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
+from cli.app import app
 from robomotion_actors.checks.goal import ScenarioUnreadable, expectations
 from robomotion_actors.checks.replay import verify_trace
 from robomotion_actors.output.trace import trace_hash
@@ -22,6 +24,7 @@ from robomotion_actors.runs.route import Route
 from robomotion_actors.runs.scenario import Scenario, ScenarioError, load_scenario
 from robomotion_actors.transport import Faults
 
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 N = 10
 THERE_AND_BACK = [("+x", 2), ("-x", 2)]
 
@@ -203,7 +206,7 @@ def test_a_route_run_stopped_between_its_legs_resumes_to_the_same_trace(tmp_path
     """The legs done and the current leg's start are part of the checkpoint: configs/
     there_and_back.toml stopped after its first leg resumes to the bytes (and the legs) of the
     run never stopped."""
-    s = load_scenario(Path(__file__).resolve().parent.parent / "configs" / "there_and_back.toml")
+    s = load_scenario(CONFIGS / "there_and_back.toml")
     whole = tmp_path / "whole.jsonl"
     expected = asyncio.run(s.to_simulation(trace_path=whole).run())
     first_leg = expected.metrics["route"][0]["done_at"]
@@ -217,3 +220,19 @@ def test_a_route_run_stopped_between_its_legs_resumes_to_the_same_trace(tmp_path
     assert trace_hash(stopped) == trace_hash(whole)
     assert outcome.metrics["route"] == expected.metrics["route"]
     assert verify_trace(stopped)["ok"]
+
+
+def test_robomotion_run_shows_each_leg_and_refuses_a_bad_route_in_one_line(tmp_path):
+    """The summary has a row for each leg with the step it was done; a leg along y (no turns
+    yet) is one line naming the key, exit 2, no traceback."""
+    runner = CliRunner()
+    done = runner.invoke(app, ["run", str(CONFIGS / "there_and_back.toml")])
+    assert done.exit_code == 0, done.output
+    assert "leg 1: +x 3" in done.output and "leg 2: -x 3" in done.output
+    assert done.output.count("done at step") == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[route]]\ndirection = "-y"\nlength = 2\n')
+    refused = runner.invoke(app, ["run", str(bad)])
+    assert refused.exit_code == 2
+    lines = refused.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("robomotion: ") and "route[0]" in lines[0]
