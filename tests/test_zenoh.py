@@ -477,6 +477,57 @@ def test_a_host_runtime_keeps_its_methods_callable_compiled_or_not():
     assert rt.turns > 0
 
 
+def test_hosts_split_the_robot_across_its_width_into_whole_tunnels_of_equal_share():
+    """Each host gets whole tunnels (a band of y) and as many modules as the others."""
+    from robomotion_actors.physics.lattice import unpack
+    from robomotion_actors.physics.world import World
+    from robomotion_actors.runs.builders import box
+    from robomotion_actors.services.shard import shard_of
+
+    for layout, hosts in ((box(6, 6, 6), 3), (box(4, 8, 4), 2), (box(8, 4, 2), 2)):
+        pos = World(layout.cells).pos
+        host_of = shard_of(pos, hosts)
+        counts = [host_of.count(h) for h in range(hosts)]
+        assert counts == [layout.n // hosts] * hosts
+        tunnel_host: dict = {}
+        for mid, c in enumerate(pos):
+            _, y, z = unpack(c)
+            assert tunnel_host.setdefault((y // 2, z // 2), host_of[mid]) == host_of[mid]
+        assert len(set(tunnel_host.values())) == hosts
+
+
+def test_a_host_holds_only_its_share_of_roles_and_names_a_replica_that_drifted():
+    """The other hosts' modules are bare placeholders on a host; a round's decisions are
+    applied as the authority made them, and a sum of x that differs ends the run."""
+    from robomotion_actors.physics.world import World
+    from robomotion_actors.runs.scenario import Scenario
+    from robomotion_actors.runtime import SynchronousRuntime
+    from robomotion_actors.services.shard import REMOTE, ShardRuntime, recording
+    from robomotion_actors.transport.zenoh import FabricError
+
+    s = Scenario.default().override({"world.size": 4, "run.model": "synchronous"})
+    layout = s.world.layout()
+    full = SynchronousRuntime(World(layout.cells), s.world.layout().roles, seed=1)
+    a = recording(full)
+    rt = ShardRuntime(World(layout.cells), s.world.layout().roles, shard=1, n_hosts=2, seed=1)
+    rt.transport.post = lambda h, letters: None
+    local = set(rt.local)
+    assert len(local) == layout.n // 2
+    assert all((m.role is REMOTE) == (m.id not in local) for m in rt.modules)
+    full.start()
+    rt.start_local()
+    for t in range(1, 8):  # the authority's decisions of each round, replayed on the host
+        a.log = []
+        full.step()
+        rt.take_turns(t)
+        rt.apply(t, a.log, full.world.sum_x)
+        assert rt.world.pos == full.world.pos
+    assert full.authority.granted > 0  # moves were replayed, not only denials
+    with pytest.raises(FabricError, match="host 2: replica diverged at step 8"):
+        rt.take_turns(8)
+        rt.apply(8, [], full.world.sum_x + 1)
+
+
 def test_ctrl_c_stops_the_launcher_and_every_process_it_started(tmp_path):
     """SIGINT to robomotion run --transport zenoh mid-run: it exits 130 with one line,
     writes no trace, and no process of the run is left."""

@@ -111,8 +111,9 @@ class FabricRuntime:
         t = self.t
         log = self._log if self._decided < t else []
         self._decided = t
+        sum_x = self.world.sum_x
         for h in self.hosts:
-            self.node.send(h, GO, (t, log, go))
+            self.node.send(h, GO, (t, log, go, sum_x))
 
     def _gather(self, kind: int, t: int) -> dict[str, Any]:
         """One frame of ``kind`` for round ``t`` from every host (a host that sent

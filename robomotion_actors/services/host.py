@@ -152,9 +152,9 @@ class Host:
             return False
         if kind != GO:
             return True
-        k, log, go = payload
+        k, log, go, sum_x = payload
         if k > self.applied:
-            rt.apply(k, log)
+            rt.apply(k, log, sum_x)
             self.applied = k
         if not go:
             self.node.send(AUTHORITY, COUNTS, (k, rt.message_counters()))

@@ -2,21 +2,29 @@
 wired differently.
 
 - An actor host runs a :class:`ShardRuntime`: the synchronous runtime over a
-  read-only replica of the world, taking the turns of its own share of the
-  modules only.  The replica changes only by replaying, in the same order, the
-  authority's decisions of each round (:meth:`ShardRuntime.apply`), so sensing,
-  ``can_move``, reservations and every module's move count (the stamps of the
-  links) are exactly those of the in-process run.
+  read-only replica of the world, holding the roles of its own share of the
+  modules only (every other module is a bare :class:`Remote` placeholder: its
+  position and move count, no role state) and taking their turns only.  The
+  replica changes only by replaying, in the same order, the authority's
+  decisions of each round (:meth:`ShardRuntime.apply`): granted moves are applied
+  as granted (not judged again), so sensing, ``can_move``, reservations and every
+  module's move count (the stamps of the links) are exactly those of the
+  in-process run; the sum of ``x`` the authority sends with them catches a
+  replica that drifted.
 - The authority runs the same runtime with a :class:`RecordingAuthority`: it
   takes no turn, resolves the requests the hosts sent with the in-process
   ``_resolve`` (canonical order, seeded shuffle, durations keyed per module),
-  and records each call it made, which is what it broadcasts.
+  and records each call it made, which is what it broadcasts.  It tells no
+  module of a move (the hosts do that on their replicas).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from ..physics.authority import Authority
-from ..runtime import ABORTED, DENIED, SynchronousRuntime
+from ..physics.lattice import unpack
+from ..runtime import ABORTED, DENIED, Role, SynchronousRuntime
 from ..transport.zenoh import FabricError, HostTransport
 
 # One decision as the hosts replay it: (module, face, kind, b, duration, denied).
@@ -53,10 +61,23 @@ def run_counters(host_counts, authority) -> dict[str, int]:
     }
 
 
-def shard_of(n_modules: int, n_hosts: int) -> bytes:
-    """Module id -> host index: contiguous blocks of ids (slices along ``x`` in a
-    cube's layout), so most face links stay inside one host."""
-    return bytes(mid * n_hosts // n_modules for mid in range(n_modules))
+def shard_of(cells: Sequence[int], n_hosts: int) -> bytes:
+    """Module id -> host index, from the modules' start cells (packed): the robot cut
+    across its width (``y``) into ``n_hosts`` bands of equal counts.  The tunnels run
+    along ``x``, and a module keeps to its tunnel as the robot travels, so each host
+    keeps whole tunnels (the same work for each, by symmetry) and most face links
+    stay inside one host for the whole run."""
+    n = len(cells)
+    order = sorted(range(n), key=lambda mid: _across(cells[mid]))
+    host_of = bytearray(n)
+    for rank, mid in enumerate(order):
+        host_of[mid] = rank * n_hosts // n
+    return bytes(host_of)
+
+
+def _across(cell: int) -> tuple[int, int, int]:
+    x, y, z = unpack(cell)
+    return (y, z, x)
 
 
 class RecordingAuthority(Authority):
@@ -73,25 +94,57 @@ class RecordingAuthority(Authority):
 
 
 def recording(rt: SynchronousRuntime) -> RecordingAuthority:
-    """Give ``rt`` a recording authority over its world (before the run starts)."""
+    """Give ``rt`` a recording authority over its world (before the run starts).
+    No module is told of a move: the authority takes no turn (its hosts do)."""
     old = rt.authority
     a = RecordingAuthority(rt.world, convex_transitions=old.convex)
-    a.on_move = rt._on_move
-    a.on_abort = lambda mid: rt._notify(mid, ABORTED)
     rt.authority = a
     return a
+
+
+class Remote(Role):
+    """Another host's module, on this host: a place and a move count, no role."""
+
+    __slots__ = ()
+    name = "remote"
+
+
+REMOTE = Remote()
+
+
+class ReplicaAuthority(Authority):
+    """A host's authority: judges as the authority does for sensing and
+    ``can_move``, but while it replays the authority's decisions (``trusting``) a
+    move the authority granted is granted without being judged again."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.trusting = False
+
+    def check(self, mid, face, kind="slide", b=None):
+        if self.trusting:
+            return None
+        return Authority.check(self, mid, face, kind, b)
 
 
 class ShardRuntime(SynchronousRuntime):
     """The synchronous runtime of one host: turns for its own modules only."""
 
-    def __init__(self, *args, shard: int, n_hosts: int, **kwargs) -> None:
-        world = args[0]
-        host_of = shard_of(world.n, n_hosts)
-        super().__init__(*args, transport=HostTransport(host_of, shard, n_hosts), **kwargs)
+    def __init__(self, world, roles, *, shard: int, n_hosts: int, **kwargs) -> None:
+        host_of = shard_of(world.pos, n_hosts)
+        # Only this host's share keeps its role; the others are placeholders.
+        roles = [r if host_of[mid] == shard else REMOTE for mid, r in enumerate(roles)]
+        transport = HostTransport(host_of, shard, n_hosts)
+        super().__init__(world, roles, transport=transport, **kwargs)
         self.shard = shard
         self.host_of = host_of
         self.local = [mid for mid in range(world.n) if host_of[mid] == shard]
+        self.local_set = frozenset(self.local)
+        old = self.authority
+        a = ReplicaAuthority(world, convex_transitions=old.convex)
+        a.on_move = self._on_move
+        a.on_abort = lambda mid: self._notify(mid, ABORTED)
+        self.authority = a
 
     def start_local(self) -> None:
         """The first role hook and a first turn, for this host's modules."""
@@ -112,11 +165,11 @@ class ShardRuntime(SynchronousRuntime):
         self.transport.release(t)
         for m in self._timers.pop(t, ()):
             self._awake.add(m.id)
-        awake, self._awake = sorted(self._awake), set()
-        modules, host_of, me = self.modules, self.host_of, self.shard
+        # (Another host's module woken by a move sensed here: its own host wakes it.)
+        awake = sorted(self._awake & self.local_set)
+        self._awake = set()
+        modules = self.modules
         for mid in awake:
-            if host_of[mid] != me:
-                continue  # woken by a move it sensed; its own host wakes it too
             m = modules[mid]
             if m.until <= t:
                 self.turn(m)
@@ -125,21 +178,29 @@ class ShardRuntime(SynchronousRuntime):
         requests, self._requests = self._requests, []
         return requests
 
-    def apply(self, t: int, decisions: list) -> None:
+    def apply(self, t: int, decisions: list, sum_x: int | None = None) -> None:
         """Replay the authority's decisions of round ``t`` on the replica, in order,
-        then end the step (completing the delayed moves due in it)."""
+        then end the step (completing the delayed moves due in it); ``sum_x``: the
+        authority's sum of the modules' ``x`` after the round, to compare."""
         authority = self.authority
-        for mid, face, kind, b, duration, denied in decisions:
-            why = authority.request(mid, face, kind, b, duration)
-            if (why is not None) != bool(denied):
-                raise FabricError(
-                    f"host {self.shard + 1}: replica diverged at step {t} (module {mid}: "
-                    f"{'granted' if why is None else why} here, "
-                    f"{'denied' if denied else 'granted'} by the authority)"
-                )
-            if denied:
-                self._notify(mid, DENIED)
+        local = self.local_set
+        notify = self._notify
+        authority.trusting = True
+        try:
+            for mid, face, kind, b, duration, denied in decisions:
+                if denied:
+                    if mid in local:
+                        notify(mid, DENIED)
+                else:
+                    authority.request(mid, face, kind, b, duration)
+        finally:
+            authority.trusting = False
         authority.end_step(t)
+        if sum_x is not None and self.world.sum_x != sum_x:
+            raise FabricError(
+                f"host {self.shard + 1}: replica diverged at step {t} (sum of x "
+                f"{self.world.sum_x} here, {sum_x} at the authority)"
+            )
 
     def message_counters(self) -> dict[str, int]:
         c = self.counters()

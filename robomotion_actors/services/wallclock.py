@@ -83,7 +83,7 @@ class ShardWallClock(WallClockRuntime):
         super().__init__(*args, **kwargs)
         world = args[0]
         self.shard = shard
-        self.host_of = shard_of(world.n, n_hosts)
+        self.host_of = shard_of(world.pos, n_hosts)
         self.local = [mid for mid in range(world.n) if self.host_of[mid] == shard]
         self.out: list[list] = [[] for _ in range(n_hosts)]
         self.asks: list[tuple] = []

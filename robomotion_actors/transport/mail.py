@@ -9,11 +9,15 @@ letters' ``(dest, face, envelope)``, ``meta`` a msgpack array of every letter's
 :func:`unpack_mail` is what a host does with mail from the wire: the batch passes the
 codec's validation, and every letter's ints are checked (non-negative, module ids in
 range, due after sent), or :class:`MailError` says why the whole mail is dropped.
-Both functions are plain loops, compiled with the runtime core (``setup.py``).
+:class:`HostTransport` is the transport of one actor host: it keeps its own modules'
+letters and the ones other hosts mail it in per-step buckets, and batches the letters
+for other hosts.  All of this is compiled with the runtime core (``setup.py``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from operator import itemgetter
 from typing import Any
 
 import msgpack
@@ -21,7 +25,9 @@ import msgpack
 from protocols import codec
 from protocols.ingress import KNOWN_KINDS
 
-__all__ = ["Letter", "MailError", "pack_mail", "unpack_mail"]
+from .base import Transport
+
+__all__ = ["HostTransport", "Letter", "MailError", "pack_mail", "unpack_mail"]
 
 Letter = tuple[int, int, int, int, int, tuple, int]
 
@@ -93,3 +99,81 @@ def unpack_mail(payload: Any, n_modules: int) -> list[Letter]:
             raise MailError("a message of a kind no role knows")
         out[i] = (sent, src, stamp, dest, face, env, due)
     return out
+
+
+_sent_src = itemgetter(0, 1)  # (round sent, sender): the canonical order of a bucket
+
+
+class HostTransport(Transport):
+    """The transport of one actor host: envelopes to its own modules wait in
+    per-step buckets; envelopes to another host's modules are batched per host
+    and handed to ``post(host, letters)`` on :meth:`flush`, once a round.
+
+    On :meth:`release` a bucket is delivered in the canonical order
+    ``(round sent, sender id)``, each sender's messages in the order it sent
+    them: the order of the in-process synchronous run, whatever order the
+    frames of the other hosts arrived in."""
+
+    def __init__(self, host_of: Any, me: int, n_hosts: int) -> None:
+        self.now = 0
+        self.host_of = host_of  # module id -> host index (a bytes/bytearray or list)
+        self.me = me
+        self._later: dict[int, list] = {}
+        self._out: list[list] = [[] for _ in range(n_hosts)]
+        self._count = 0
+        self.post = None  # callable(host, letters), set by the host service
+        self.sent_remote = 0
+        self.received_remote = 0
+
+    def send(self, src: int, stamp: int, dest: int, face_in: int, env: tuple, due: int) -> None:
+        letter = (self.now, src, stamp, dest, face_in, env, due)
+        h = self.host_of[dest]
+        if h != self.me:
+            self._out[h].append(letter)
+            self.sent_remote += 1
+            return
+        bucket = self._later.get(due)
+        if bucket is None:
+            self._later[due] = bucket = []
+        bucket.append(letter)
+        self._count += 1
+
+    def receive(self, letters: Iterable[Letter]) -> None:
+        """Letters from another host's ``MAIL`` frame."""
+        later = self._later
+        n = 0
+        for letter in letters:
+            due = letter[6]
+            bucket = later.get(due)
+            if bucket is None:
+                later[due] = bucket = []
+            bucket.append(letter)
+            n += 1
+        self._count += n
+        self.received_remote += n
+
+    def release(self, now: int) -> None:
+        self.now = now
+        if not self._later:
+            return
+        deliver = self.deliver
+        for due in sorted([d for d in self._later if d <= now]):
+            bucket = self._later.pop(due)
+            self._count -= len(bucket)
+            bucket.sort(key=_sent_src)  # stable: each sender's own order is kept
+            for letter in bucket:
+                deliver(letter[1], letter[2], letter[3], letter[4], letter[5])
+
+    def flush(self) -> None:
+        post = self.post
+        out = self._out
+        for h in range(len(out)):
+            if h == self.me:
+                continue
+            letters = out[h]
+            out[h] = []
+            post(h, letters)  # type: ignore[misc]
+
+    @property
+    def in_flight(self) -> int:
+        return self._count + sum([len(x) for x in self._out])

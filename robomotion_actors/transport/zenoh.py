@@ -25,13 +25,12 @@ import hashlib
 import hmac
 import json
 import os
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import msgpack
 
-from .base import Transport
+from .mail import HostTransport as HostTransport  # compiled with the mail
 from .mail import Letter, MailError
 from .mail import pack_mail as pack_mail  # the services' door to mail
 from .mail import unpack_mail as _unpack_mail
@@ -161,79 +160,6 @@ def unpack_mail(payload: Any, n_modules: int) -> list[Letter]:
         return _unpack_mail(payload, n_modules)
     except MailError as e:
         raise FrameError("malformed", str(e)) from None
-
-
-def _sent_src(letter: Letter) -> tuple[int, int]:
-    return letter[0], letter[1]
-
-
-class HostTransport(Transport):
-    """The transport of one actor host: envelopes to its own modules wait in
-    per-step buckets; envelopes to another host's modules are batched per host
-    and handed to ``post(host, letters)`` on :meth:`flush`, once a round.
-
-    On :meth:`release` a bucket is delivered in the canonical order
-    ``(round sent, sender id)``, each sender's messages in the order it sent
-    them: the order of the in-process synchronous run, whatever order the
-    frames of the other hosts arrived in."""
-
-    def __init__(self, host_of: Any, me: int, n_hosts: int) -> None:
-        self.now = 0
-        self.host_of = host_of  # module id -> host index (a bytes/bytearray or list)
-        self.me = me
-        self._later: dict[int, list[Letter]] = {}
-        self._out: list[list[Letter]] = [[] for _ in range(n_hosts)]
-        self._count = 0
-        self.post = None  # callable(host, letters), set by the host service
-        self.sent_remote = 0
-        self.received_remote = 0
-
-    def send(self, src: int, stamp: int, dest: int, face_in: int, env: tuple, due: int) -> None:
-        letter = (self.now, src, stamp, dest, face_in, env, due)
-        h = self.host_of[dest]
-        if h != self.me:
-            self._out[h].append(letter)
-            self.sent_remote += 1
-            return
-        self._file(letter)
-
-    def _file(self, letter: Letter) -> None:
-        due = letter[6]
-        bucket = self._later.get(due)
-        if bucket is None:
-            self._later[due] = bucket = []
-        bucket.append(letter)
-        self._count += 1
-
-    def receive(self, letters: Iterable[Letter]) -> None:
-        """Letters from another host's ``MAIL`` frame."""
-        for letter in letters:
-            self._file(letter)
-            self.received_remote += 1
-
-    def release(self, now: int) -> None:
-        self.now = now
-        if not self._later:
-            return
-        deliver = self.deliver
-        for due in sorted(d for d in self._later if d <= now):
-            bucket = self._later.pop(due)
-            self._count -= len(bucket)
-            bucket.sort(key=_sent_src)  # stable: each sender's own order is kept
-            for _, src, stamp, dest, face, env, _ in bucket:
-                deliver(src, stamp, dest, face, env)
-
-    def flush(self) -> None:
-        post = self.post
-        for h, letters in enumerate(self._out):
-            if h == self.me:
-                continue
-            self._out[h] = []
-            post(h, letters)  # type: ignore[misc]
-
-    @property
-    def in_flight(self) -> int:
-        return self._count + sum(len(x) for x in self._out)
 
 
 # -- sessions --------------------------------------------------------------------------------------
