@@ -589,12 +589,66 @@ run_id = "{run_id}"
     result = json.loads(r.stdout)
     assert result["model"] == "wallclock"
     assert result["reached"] and result["violations"] == 0 and not result["deadlock"]
+    # Every move was asked through the question-reply layer: each question judged once
+    # at the authority, whose replies the hosts matched (a last few may be in flight).
+    q = result["zenoh"]["move_questions"]
+    assert 0 < result["moves_granted"] <= q["judged"] <= q["sent_by_hosts"]
+    assert q["judged"] - 2 * 216 <= q["replies_matched"] <= q["judged"]
+    assert q["answered_again"] <= q["sent_by_hosts"] - q["judged"]
     v = subprocess.run(
         [*CLI, "trace", "verify", str(trace)], capture_output=True, text=True,
         timeout=RUN_TIMEOUT, cwd=ROOT,
     )  # fmt: skip
     assert v.returncode == 0, v.stdout + v.stderr
     assert json.loads(v.stdout)["ok"] is True
+
+
+def test_the_authority_judges_a_move_question_once_and_answers_its_repeats_alike():
+    """Move questions go through the question-reply layer: a repeat (same correlation
+    id) gets the remembered reply without a second judgment, a new question of the same
+    module is judged anew, and a malformed one or one for another host's module is
+    refused as malformed."""
+    from protocols.qr import Endpoint
+    from robomotion_actors.services.wallclock import AUTHORITY_FACE, MOVE, MoveDesk
+
+    class Judge:  # the authority's judgment, recorded: grant the first, deny the second
+        host_of = bytes([0, 0, 1])
+
+        def __init__(self):
+            self.calls = []
+
+        def judge(self, mid, view, face, kind, b):
+            self.calls.append((mid, view, face, kind, b))
+            return len(self.calls) == 1
+
+    judge = Judge()
+    desk = MoveDesk(judge)  # type: ignore[arg-type]
+    asker = Endpoint(1)
+    asker.ask(AUTHORITY_FACE, MOVE, (4, 0, 1, -1))  # on the view of step 4: push along +x
+    ((_, q),) = asker.due(1)
+    (first,) = desk.answer(0, ((1, q),))
+    (again,) = desk.answer(0, ((1, q),))
+    assert first == again == (1, (2, MOVE, q[2], (1,)))  # module 1: REPLY, granted
+    assert asker.match_reply(AUTHORITY_FACE, first[1]) == (1,)
+    assert asker.match_reply(AUTHORITY_FACE, again[1]) is None  # a repeat matches nothing
+    assert judge.calls == [(1, 4, 0, "push", -1)]
+    assert (desk.judged, desk.repeated) == (1, 1)
+    asker.ask(AUTHORITY_FACE, MOVE, (5, 2, 0, -1))
+    ((_, q2),) = asker.due(2)
+    ((_, denied),) = desk.answer(0, ((1, q2),))
+    assert asker.match_reply(AUTHORITY_FACE, denied) == (0,)
+    assert judge.calls[-1] == (1, 5, 2, "slide", -1)
+    for bad in (
+        ((2, q),),  # module 2 is host 1's
+        ((1, (1, MOVE, 99, (5, 9, 0, -1))),),  # no face 9
+        ((1, (1, MOVE, 98, (5, 0, 7, -1))),),  # no kind of move 7
+        ((1, (2, MOVE, 97, (1,))),),  # a reply, not a question
+        ((1, "x"),),
+        [(1, q)],
+    ):
+        with pytest.raises(FrameError, match="malformed"):
+            desk.answer(0, bad)
+    assert len(judge.calls) == 2
 
 
 def test_the_zenoh_benchmark_reports_throughput_and_latency_and_stops_its_peer():

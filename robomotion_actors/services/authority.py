@@ -169,6 +169,10 @@ class FabricRuntime:
                 self._counts[sender] = payload[1]
         return run_counters(self._counts.values(), self.authority)
 
+    def figures(self) -> dict[str, Any]:
+        """Figures of this kind of run for the result's ``zenoh`` object."""
+        return {}
+
     def stop(self) -> dict[str, Any]:
         """Tell every host to stop; their final reports by host name."""
         for h in self.hosts:
@@ -233,6 +237,7 @@ async def serve_authority(
         "round_seconds_p99": rounds[min(len(rounds) - 1, int(len(rounds) * 0.99))]
         if rounds
         else 0.0,
+        **rt.figures(),
     }
     return outcome, fabric
 

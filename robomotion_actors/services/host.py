@@ -215,6 +215,9 @@ class Host:
             "lgroups": stuck,
             "counters": {k: v for k, v in rt.counters().items() if k in MESSAGE_COUNTERS},
         }
+        if self.model == "wallclock":
+            report["questions_sent"] = rt.questions_sent  # type: ignore[union-attr]
+            report["replies"] = rt.replies  # type: ignore[union-attr]
         self.node.send(AUTHORITY, FINAL, (rt.t, report))
         # Stay until the authority has it (BYE), or has gone.
         try:

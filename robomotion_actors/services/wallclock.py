@@ -2,14 +2,22 @@
 
 Hosts run freely on their own clocks (the wall-clock runtime's events, for their
 own modules); a message to another host's module goes out in the next batch and
-lands when it arrives.  A move request is a question to the authority (``ASK``):
-the role hears ``None`` (asked) at once and the outcome at a later turn through
-``on_moved``, as in the synchronous model.  The authority steps on its own wall
-clock: in each step it judges the questions as they come, and at the end of the
-step it sends every host the step's events (``GO``: begin, decisions, end),
-which each host replays on its replica in that order.  The authority alone
-writes positions, and judges each move on the world as it is, so the trace is
-legal; the monitors check every step.
+lands when it arrives.  A move request is a question to the authority through
+the question-reply layer (``protocols.qr``): each asking module has an
+:class:`~protocols.qr.Endpoint` towards the authority, whose question (the view
+it was asked on, the face, the kind of move, ``b``) goes out in the host's next
+``ASK`` frame and is repeated every ``retry_every`` steps until its reply comes
+back in an ``ANSWER`` frame, matched by correlation id; the authority answers
+each module through an endpoint of its own (:class:`MoveDesk`), so a repeated
+question gets the same reply and is judged once.  The role hears ``None``
+(asked) at once and the outcome at a later turn through ``on_moved``: a refusal
+as soon as its reply arrives, a granted move when the authority's step that
+applied it is replayed.  The authority steps on its own wall clock: in each step
+it judges the questions as they come, and at the end of the step it sends every
+host the step's events (``GO``: begin, granted and denied moves, end), which
+each host replays on its replica in that order.  The authority alone writes
+positions, and judges each move on the world as it is, so the trace is legal;
+the monitors check every step.
 """
 
 from __future__ import annotations
@@ -18,10 +26,14 @@ import asyncio
 import time
 from typing import Any
 
+from protocols.messages import QUESTION
+from protocols.qr import Endpoint, dispatch
+
 from ..physics.authority import BUSY, RESERVED, Authority
 from ..physics.lattice import BITS, DELTA
 from ..runtime import ABORTED, DENIED, WallClockRuntime
 from ..transport.zenoh import (
+    ANSWER,
     ASK,
     BYE,
     FINAL,
@@ -36,8 +48,14 @@ from ..transport.zenoh import (
 from .authority import AUTHORITY, FabricRuntime, host_name
 from .shard import run_counters, shard_of
 
-BEGIN, END, STALE = -1, -2, -3  # markers in a step's events
+BEGIN, END = -1, -2  # markers in a step's events
 STALE_VIEW = "stale view: the neighbourhood changed since the host saw it"
+# A module's questions to the authority: on a "face" of their own (not a lattice face,
+# nor the controller's 6), of one kind, with the body (view, face, kind of move, b or -1).
+AUTHORITY_FACE = 7
+MOVE = 1
+MOVE_KINDS = ("slide", "push", "pull", "convex")
+REFUSED, GRANTED = 0, 1
 # Cells within distance 2 (each axis) of a module: all that its sensing and its
 # moves read.  A move judged on an older view of them than the authority's is denied.
 _NEAR = tuple(
@@ -86,7 +104,10 @@ class ShardWallClock(WallClockRuntime):
         self.host_of = shard_of(world.pos, n_hosts)
         self.local = [mid for mid in range(world.n) if self.host_of[mid] == shard]
         self.out: list[list] = [[] for _ in range(n_hosts)]
-        self.asks: list[tuple] = []
+        self.asking: dict[int, Endpoint] = {}  # module -> its endpoint, while it awaits a reply
+        self._eps: dict[int, Endpoint] = {}  # module -> its endpoint towards the authority
+        self.questions_sent = 0  # question envelopes sent (repeats included)
+        self.replies = 0  # replies matched
         self.poll = None  # the host's: drain the inbox, send what waits
         self.view = 0  # the latest step of the authority replayed here
         old = self.authority
@@ -114,8 +135,40 @@ class ShardWallClock(WallClockRuntime):
             c + 2 * step if kind == "push" else c + step + (DELTA[b] if kind == "convex" else 0)
         )
         a.asked[m.id] = target
-        self.asks.append((m.id, face, kind, b))
+        ep = self._eps.get(m.id)
+        if ep is None:
+            self._eps[m.id] = ep = Endpoint(m.id)
+        body = (self.view, face, MOVE_KINDS.index(kind), -1 if b is None else b)
+        ep.ask(AUTHORITY_FACE, MOVE, body)
+        self.asking[m.id] = ep
         return None
+
+    def due_questions(self) -> list[tuple[int, tuple]]:
+        """``(module, question)`` for every question due now: new ones, and the ones
+        unanswered for ``retry_every`` steps (the question-reply layer's retransmission)."""
+        out = []
+        t, every = self.t, self.retry_every
+        for mid, ep in self.asking.items():
+            for _face, env in ep.due(t, every):
+                out.append((mid, env))
+        self.questions_sent += len(out)
+        return out
+
+    def reply(self, mid: int, env: tuple) -> None:
+        """The authority's reply to module ``mid``'s question: a refusal is told to the
+        module now; a grant waits for the replay of the step that applies the move.
+        A repeated or stale reply matches nothing and is dropped."""
+        ep = self.asking.get(mid)
+        if ep is None:
+            return
+        body = ep.match_reply(AUTHORITY_FACE, env)
+        if body is None:
+            return
+        del self.asking[mid]
+        self.replies += 1
+        if body[0] != GRANTED:
+            self.authority.asked.pop(mid, None)
+            self._notify(mid, DENIED)
 
     def start_local(self) -> None:
         ctx = self.ctx
@@ -159,18 +212,15 @@ class ShardWallClock(WallClockRuntime):
                 elif ev[0] == END:
                     a.end_step(ev[1])
                     self.view = ev[1]
-                elif ev[0] == STALE:
-                    a.asked.pop(ev[1], None)
-                    if self.host_of[ev[1]] == self.shard:
-                        self._notify(ev[1], DENIED)
                 else:
+                    # (A denial reached its module with its reply; the replica replays it
+                    # all the same, to judge each grant on the world the authority had.)
                     mid, face, kind, b, duration, denied = ev
-                    a.asked.pop(mid, None)
+                    if not denied:
+                        a.asked.pop(mid, None)
                     why = a.request(mid, face, kind, b, duration, deferred=True)
                     if (why is not None) != bool(denied):
                         raise FabricError(f"host {self.shard + 1}: replica diverged (module {mid})")
-                    if denied and self.host_of[mid] == self.shard:
-                        self._notify(mid, DENIED)
         finally:
             a.replaying = False
 
@@ -220,6 +270,12 @@ class WallHost:
                 except (FrameError, TypeError, IndexError) as e:
                     reason = e.reason if isinstance(e, FrameError) else "malformed"
                     node.sealer.rejected[reason] += 1
+            elif sender == AUTHORITY and kind == ANSWER:
+                try:
+                    for mid, env in payload[0]:
+                        rt.reply(mid, env)
+                except (TypeError, ValueError, IndexError, KeyError):
+                    node.sealer.rejected["malformed"] += 1
             elif sender == AUTHORITY and kind == GO:
                 rt.replay(payload[1])
             elif sender == AUTHORITY and kind == STOP:
@@ -229,10 +285,10 @@ class WallHost:
             if letters:
                 rt.out[i] = []
                 node.send(host_name(i), MAIL, (rt.t, pack_mail(letters)))
-        if rt.asks or rt.role_changes:
-            asks, rt.asks = rt.asks, []
+        questions = rt.due_questions() if rt.asking else []
+        if questions or rt.role_changes:
             changes, rt.role_changes = rt.role_changes, []
-            node.send(AUTHORITY, ASK, (rt.view, asks, changes))
+            node.send(AUTHORITY, ASK, (questions, changes))
 
     async def run(self) -> None:
         rt = self.host.rt
@@ -249,6 +305,66 @@ class _Stopped(Exception):
     """The authority said stop."""
 
 
+class MoveDesk:
+    """Where the authority answers the modules' move questions: one
+    :class:`~protocols.qr.Endpoint` per module that asked, through which
+    :func:`~protocols.qr.dispatch` judges a new question once (as the role of the
+    responder, :meth:`on_question`) and answers a repeated one (same correlation
+    id) from the reply it remembers, without judging it again."""
+
+    def __init__(self, fabric: WallFabricRuntime) -> None:
+        self.fabric = fabric
+        self.eps: dict[int, Endpoint] = {}
+        self.judged = 0
+        self.repeated = 0
+        self._replies: list = []
+        self._mid = -1
+
+    def answer(self, host: int, questions: Any) -> list:
+        """The replies to one ``ASK`` frame's questions from host index ``host``;
+        :class:`FrameError` if a question is malformed or not one of its modules'."""
+        if type(questions) is not tuple:
+            raise FrameError("malformed", "questions are [[module, envelope], ...]")
+        host_of = self.fabric.host_of
+        self._replies = replies = []
+        for q in questions:
+            if type(q) is not tuple or len(q) != 2 or type(q[0]) is not int:
+                raise FrameError("malformed", "a question is [module, envelope]")
+            mid, env = q
+            if not 0 <= mid < len(host_of) or host_of[mid] != host:
+                raise FrameError("malformed", "a question for a module of another host")
+            if type(env) is not tuple or len(env) != 4 or env[0] != QUESTION:
+                raise FrameError("malformed", "a question envelope is [1, kind, corr, body]")
+            ep = self.eps.get(mid)
+            if ep is None:
+                self.eps[mid] = ep = Endpoint(mid)
+            if ep.cached_reply(AUTHORITY_FACE, env) is not None:
+                self.repeated += 1
+            self._mid = mid
+            dispatch(ep, self, mid, AUTHORITY_FACE, env, self._send)
+        return replies
+
+    def _send(self, face: int, env: tuple) -> None:
+        self._replies.append((self._mid, env))
+
+    # -- the responder's role, for dispatch ------------------------------------------------
+    def on_question(self, mid: int, face: int, kind: int, body: tuple) -> tuple | None:
+        if kind != MOVE or len(body) != 4 or not all(type(v) is int for v in body):
+            raise FrameError("malformed", "a move question is [view, face, kind, b]")
+        view, move_face, k, b = body
+        if not (0 <= move_face < 6 and 0 <= k < len(MOVE_KINDS) and -1 <= b < 6):
+            raise FrameError("malformed", "a move question's face, kind or b is out of range")
+        self.judged += 1
+        granted = self.fabric.judge(mid, view, move_face, MOVE_KINDS[k], b)
+        return (GRANTED,) if granted else (REFUSED,)
+
+    def on_tell(self, mid, face, kind, body) -> None:
+        raise FrameError("malformed", "the authority is told nothing")
+
+    def on_reply(self, mid, face, kind, body) -> None:  # never: the desk asks nothing
+        raise FrameError("malformed", "the authority asked nothing")
+
+
 class WallFabricRuntime(FabricRuntime):
     """The authority's view of a wall-clock run: steps on its own clock."""
 
@@ -261,6 +377,19 @@ class WallFabricRuntime(FabricRuntime):
         self._finals: dict[str, Any] | None = None
         self.policy = self.core.policy
         self._changed_at: dict[int, int] = {}  # cell -> the latest step it changed in
+        self.host_of = shard_of(self.world.pos, len(self.hosts))
+        self.desk = MoveDesk(self)
+
+    def judge(self, mid: int, view: int, face: int, kind: str, b: int) -> bool:
+        """Grant or deny module ``mid``'s move, asked on the host's view of step
+        ``view``; a grant is applied at the end of this step (or later, if slow)."""
+        a = self.authority
+        if self._stale(mid, view):
+            a.denied[STALE_VIEW] += 1
+            return False
+        policy = self.policy
+        duration = policy.move_duration(mid) if policy is not None else 1
+        return a.request(mid, face, kind, None if b < 0 else b, duration, deferred=True) is None
 
     def _stale(self, mid: int, view: int) -> bool:
         """Did a cell near ``mid`` change after step ``view`` (what its host saw)?"""
@@ -281,7 +410,6 @@ class WallFabricRuntime(FabricRuntime):
         changes: list = []
         end = self._t0 + t * self.seconds_per_step
         node = self.node
-        policy = self.policy
         while True:
             left = end - time.monotonic()
             frame = node.recv(timeout=max(left, 0.0)) if left > 0 else node.recv(timeout=0)
@@ -292,16 +420,19 @@ class WallFabricRuntime(FabricRuntime):
             sender, kind, payload = frame
             if kind != ASK or sender not in self._counts:
                 continue
-            view, asks, roles = payload
-            for mid, face, kind_, b in asks:
-                if self._stale(mid, view):
-                    a.denied[STALE_VIEW] += 1
-                    a.log.append((STALE, mid))
-                    self.core._notify(mid, DENIED)
-                    continue
-                duration = policy.move_duration(mid) if policy is not None else 1
-                a.request(mid, face, kind_, b, duration, deferred=True)
-            changes += [tuple(c) for c in roles]
+            try:
+                questions, roles = payload
+                replies = self.desk.answer(self.hosts.index(sender), questions)
+                roles = [(int(mid), str(name)) for mid, name in roles]
+            except FrameError as e:
+                node.sealer.rejected[e.reason] += 1
+                continue
+            except (TypeError, ValueError):
+                node.sealer.rejected["malformed"] += 1
+                continue
+            if replies:
+                node.send(sender, ANSWER, (replies,))
+            changes += roles
         a.end_step(t)
         a.log.append((END, t))
         for m in a.moves:
@@ -333,6 +464,19 @@ class WallFabricRuntime(FabricRuntime):
                 got[sender] = payload
                 self.node.unwatch(sender)
         return got
+
+    def figures(self) -> dict[str, Any]:
+        """The question-reply layer's figures: questions judged, repeats answered
+        from the remembered reply, and what the hosts sent and matched."""
+        finals = self._finals or {}
+        return {
+            "move_questions": {
+                "judged": self.desk.judged,
+                "answered_again": self.desk.repeated,
+                "sent_by_hosts": sum(int(f.get("questions_sent", 0)) for f in finals.values()),
+                "replies_matched": sum(int(f.get("replies", 0)) for f in finals.values()),
+            }
+        }
 
     def stop(self) -> dict[str, Any]:
         if self._finals is None:
