@@ -477,6 +477,57 @@ def test_a_host_runtime_keeps_its_methods_callable_compiled_or_not():
     assert rt.turns > 0
 
 
+def test_hosts_split_the_robot_across_its_width_into_whole_tunnels_of_equal_share():
+    """Each host gets whole tunnels (a band of y) and as many modules as the others."""
+    from robomotion_actors.physics.lattice import unpack
+    from robomotion_actors.physics.world import World
+    from robomotion_actors.runs.builders import box
+    from robomotion_actors.services.shard import shard_of
+
+    for layout, hosts in ((box(6, 6, 6), 3), (box(4, 8, 4), 2), (box(8, 4, 2), 2)):
+        pos = World(layout.cells).pos
+        host_of = shard_of(pos, hosts)
+        counts = [host_of.count(h) for h in range(hosts)]
+        assert counts == [layout.n // hosts] * hosts
+        tunnel_host: dict = {}
+        for mid, c in enumerate(pos):
+            _, y, z = unpack(c)
+            assert tunnel_host.setdefault((y // 2, z // 2), host_of[mid]) == host_of[mid]
+        assert len(set(tunnel_host.values())) == hosts
+
+
+def test_a_host_holds_only_its_share_of_roles_and_names_a_replica_that_drifted():
+    """The other hosts' modules are bare placeholders on a host; a round's decisions are
+    applied as the authority made them, and a sum of x that differs ends the run."""
+    from robomotion_actors.physics.world import World
+    from robomotion_actors.runs.scenario import Scenario
+    from robomotion_actors.runtime import SynchronousRuntime
+    from robomotion_actors.services.shard import REMOTE, ShardRuntime, recording
+    from robomotion_actors.transport.zenoh import FabricError
+
+    s = Scenario.default().override({"world.size": 4, "run.model": "synchronous"})
+    layout = s.world.layout()
+    full = SynchronousRuntime(World(layout.cells), s.world.layout().roles, seed=1)
+    a = recording(full)
+    rt = ShardRuntime(World(layout.cells), s.world.layout().roles, shard=1, n_hosts=2, seed=1)
+    rt.transport.post = lambda h, letters: None
+    local = set(rt.local)
+    assert len(local) == layout.n // 2
+    assert all((m.role is REMOTE) == (m.id not in local) for m in rt.modules)
+    full.start()
+    rt.start_local()
+    for t in range(1, 8):  # the authority's decisions of each round, replayed on the host
+        a.log = []
+        full.step()
+        rt.take_turns(t)
+        rt.apply(t, a.log, full.world.sum_x)
+        assert rt.world.pos == full.world.pos
+    assert full.authority.granted > 0  # moves were replayed, not only denials
+    with pytest.raises(FabricError, match="host 2: replica diverged at step 8"):
+        rt.take_turns(8)
+        rt.apply(8, [], full.world.sum_x + 1)
+
+
 def test_ctrl_c_stops_the_launcher_and_every_process_it_started(tmp_path):
     """SIGINT to robomotion run --transport zenoh mid-run: it exits 130 with one line,
     writes no trace, and no process of the run is left."""
@@ -538,12 +589,66 @@ run_id = "{run_id}"
     result = json.loads(r.stdout)
     assert result["model"] == "wallclock"
     assert result["reached"] and result["violations"] == 0 and not result["deadlock"]
+    # Every move was asked through the question-reply layer: each question judged once
+    # at the authority, whose replies the hosts matched (a last few may be in flight).
+    q = result["zenoh"]["move_questions"]
+    assert 0 < result["moves_granted"] <= q["judged"] <= q["sent_by_hosts"]
+    assert q["judged"] - 2 * 216 <= q["replies_matched"] <= q["judged"]
+    assert q["answered_again"] <= q["sent_by_hosts"] - q["judged"]
     v = subprocess.run(
         [*CLI, "trace", "verify", str(trace)], capture_output=True, text=True,
         timeout=RUN_TIMEOUT, cwd=ROOT,
     )  # fmt: skip
     assert v.returncode == 0, v.stdout + v.stderr
     assert json.loads(v.stdout)["ok"] is True
+
+
+def test_the_authority_judges_a_move_question_once_and_answers_its_repeats_alike():
+    """Move questions go through the question-reply layer: a repeat (same correlation
+    id) gets the remembered reply without a second judgment, a new question of the same
+    module is judged anew, and a malformed one or one for another host's module is
+    refused as malformed."""
+    from protocols.qr import Endpoint
+    from robomotion_actors.services.wallclock import AUTHORITY_FACE, MOVE, MoveDesk
+
+    class Judge:  # the authority's judgment, recorded: grant the first, deny the second
+        host_of = bytes([0, 0, 1])
+
+        def __init__(self):
+            self.calls = []
+
+        def judge(self, mid, view, face, kind, b):
+            self.calls.append((mid, view, face, kind, b))
+            return len(self.calls) == 1
+
+    judge = Judge()
+    desk = MoveDesk(judge)  # type: ignore[arg-type]
+    asker = Endpoint(1)
+    asker.ask(AUTHORITY_FACE, MOVE, (4, 0, 1, -1))  # on the view of step 4: push along +x
+    ((_, q),) = asker.due(1)
+    (first,) = desk.answer(0, ((1, q),))
+    (again,) = desk.answer(0, ((1, q),))
+    assert first == again == (1, (2, MOVE, q[2], (1,)))  # module 1: REPLY, granted
+    assert asker.match_reply(AUTHORITY_FACE, first[1]) == (1,)
+    assert asker.match_reply(AUTHORITY_FACE, again[1]) is None  # a repeat matches nothing
+    assert judge.calls == [(1, 4, 0, "push", -1)]
+    assert (desk.judged, desk.repeated) == (1, 1)
+    asker.ask(AUTHORITY_FACE, MOVE, (5, 2, 0, -1))
+    ((_, q2),) = asker.due(2)
+    ((_, denied),) = desk.answer(0, ((1, q2),))
+    assert asker.match_reply(AUTHORITY_FACE, denied) == (0,)
+    assert judge.calls[-1] == (1, 5, 2, "slide", -1)
+    for bad in (
+        ((2, q),),  # module 2 is host 1's
+        ((1, (1, MOVE, 99, (5, 9, 0, -1))),),  # no face 9
+        ((1, (1, MOVE, 98, (5, 0, 7, -1))),),  # no kind of move 7
+        ((1, (2, MOVE, 97, (1,))),),  # a reply, not a question
+        ((1, "x"),),
+        [(1, q)],
+    ):
+        with pytest.raises(FrameError, match="malformed"):
+            desk.answer(0, bad)
+    assert len(judge.calls) == 2
 
 
 def test_the_zenoh_benchmark_reports_throughput_and_latency_and_stops_its_peer():

@@ -111,8 +111,9 @@ class FabricRuntime:
         t = self.t
         log = self._log if self._decided < t else []
         self._decided = t
+        sum_x = self.world.sum_x
         for h in self.hosts:
-            self.node.send(h, GO, (t, log, go))
+            self.node.send(h, GO, (t, log, go, sum_x))
 
     def _gather(self, kind: int, t: int) -> dict[str, Any]:
         """One frame of ``kind`` for round ``t`` from every host (a host that sent
@@ -167,6 +168,10 @@ class FabricRuntime:
             for sender, payload in self._gather(COUNTS, self.t).items():
                 self._counts[sender] = payload[1]
         return run_counters(self._counts.values(), self.authority)
+
+    def figures(self) -> dict[str, Any]:
+        """Figures of this kind of run for the result's ``zenoh`` object."""
+        return {}
 
     def stop(self) -> dict[str, Any]:
         """Tell every host to stop; their final reports by host name."""
@@ -232,6 +237,7 @@ async def serve_authority(
         "round_seconds_p99": rounds[min(len(rounds) - 1, int(len(rounds) * 0.99))]
         if rounds
         else 0.0,
+        **rt.figures(),
     }
     return outcome, fabric
 

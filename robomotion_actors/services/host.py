@@ -152,9 +152,9 @@ class Host:
             return False
         if kind != GO:
             return True
-        k, log, go = payload
+        k, log, go, sum_x = payload
         if k > self.applied:
-            rt.apply(k, log)
+            rt.apply(k, log, sum_x)
             self.applied = k
         if not go:
             self.node.send(AUTHORITY, COUNTS, (k, rt.message_counters()))
@@ -215,6 +215,9 @@ class Host:
             "lgroups": stuck,
             "counters": {k: v for k, v in rt.counters().items() if k in MESSAGE_COUNTERS},
         }
+        if self.model == "wallclock":
+            report["questions_sent"] = rt.questions_sent  # type: ignore[union-attr]
+            report["replies"] = rt.replies  # type: ignore[union-attr]
         self.node.send(AUTHORITY, FINAL, (rt.t, report))
         # Stay until the authority has it (BYE), or has gone.
         try:
