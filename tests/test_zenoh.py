@@ -176,25 +176,50 @@ def test_a_zenoh_run_refuses_a_model_it_cannot_reproduce(tmp_path):
     assert r.stderr.startswith("robomotion: ") and "synchronous" in r.stderr
 
 
-def test_a_zenoh_run_refuses_controller_requests_in_one_line(tmp_path):
-    """[[control]] over --transport zenoh is not supported yet: one line, nothing started."""
+@pytest.mark.slow
+@pytest.mark.parametrize("hosts", [2, 3])
+def test_controller_requests_over_zenoh_give_the_in_process_trace(tmp_path, hosts):
+    """[[control]] over --transport zenoh: two REVERSE-DIRECTION requests, a first
+    broadcast reaching 40% of the modules and controller copies lost with probability
+    0.3 (on top of the message faults), over 2 and 3 hosts, write the in-process
+    synchronous trace byte for byte, with the same requests, sent and acknowledged at
+    the same steps, and the same controller counters."""
     run_id = new_run_id()
     s = scenario_file(tmp_path, run_id)
-    s.write_text(s.read_text() + '\n[[control]]\nrequest = "reverse"\nat = 5\n')
-    r = run_cli(["run", str(s), "--model", "synchronous", "--transport", "zenoh"], run_id)
-    assert r.returncode != 0
-    assert r.stderr.strip().count("\n") == 0
-    assert r.stderr.startswith("robomotion: ") and "[[control]]" in r.stderr
+    text = s.read_text().replace("[faults]\n", "[faults]\ncontroller_drop = 0.3\n")
+    text = "[controller]\nreach = 0.4\n" + text.replace('name = "zenoh-test"\n', "")
+    text = 'name = "zenoh-test"\n' + text
+    text += (
+        '\n[[control]]\nrequest = "reverse"\nat = 8\n[[control]]\nrequest = "reverse"\nat = 30\n'
+    )
+    s.write_text(text)
+    inproc = tmp_path / "in.jsonl"
+    r = subprocess.run([*CLI, "run", str(s), "--trace", str(inproc), "--json"],
+                       capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    over = tmp_path / "z.jsonl"
+    z = run_cli(["run", str(s), "--transport", "zenoh", "--hosts", str(hosts), "--trace",
+                 str(over), "--json"], run_id)  # fmt: skip
+    assert z.returncode == 0, z.stderr
+    a, b = json.loads(r.stdout), json.loads(z.stdout)
+    assert [c["count"] for c in a["control"]] == [1, 2]
+    assert all(c["acknowledged"] is not None for c in a["control"])
+    assert b["control"] == a["control"]
+    assert a["controller_dropped"] > 0 and a["controller_delivered"] > 0
+    for k in ("controller_delivered", "controller_dropped", "messages_sent", "turns"):
+        assert b[k] == a[k], k
+    assert trace_hash(over) == trace_hash(inproc)
 
 
 # -- the fabric's own faults -----------------------------------------------------------------
 
 
 def start_services(tmp_path: Path, run_id: str, hosts: int, *, size: int, late: float = 0.0,
-                   start_hosts: int | None = None, join_timeout: float = 10.0):  # fmt: skip
+                   start_hosts: int | None = None, join_timeout: float = 10.0,
+                   scenario: Path | None = None):  # fmt: skip
     """The authority and the hosts as children of the test (so their exit codes can
     be read); returns (endpoint, key hex, processes by name)."""
-    s = scenario_file(tmp_path, run_id, size=size)
+    s = scenario or scenario_file(tmp_path, run_id, size=size)
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     secret = secrets.token_hex(32)
@@ -601,6 +626,87 @@ run_id = "{run_id}"
     )  # fmt: skip
     assert v.returncode == 0, v.stdout + v.stderr
     assert json.loads(v.stdout)["ok"] is True
+
+
+def wall_scenario(tmp_path: Path, run_id: str, *, goal: int = 4) -> Path:
+    s = tmp_path / "wall.toml"
+    s.write_text(
+        f"""
+[world]
+size = 6
+[run]
+model = "wallclock"
+seed = 1
+goal = {goal}
+max_steps = 3000
+[runtime]
+seconds_per_step = 0.01
+[zenoh]
+run_id = "{run_id}"
+"""
+    )
+    return s
+
+
+def test_robomotion_control_reverses_a_wall_clock_run_over_zenoh_live(tmp_path):
+    """control reverse --transport zenoh --hosts 2: the authority and 2 hosts are
+    started, two requests are sent live from a Zenoh session of the command's own, and
+    the controller beside the authority sends and sees each acknowledged by every
+    tunnel; no violation, and no process left."""
+    run_id = new_run_id()
+    s = wall_scenario(tmp_path, run_id)
+    r = run_cli(
+        ["control", "reverse", str(s), "--transport", "zenoh", "--hosts", "2", "--after", "0.3",
+         "--every", "0.5", "--times", "2", "--json"],
+        run_id,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    assert m["model"] == "wallclock"
+    assert [c["count"] for c in m["control"]] == [1, 2]
+    assert all(c["acknowledged"] is not None for c in m["control"])
+    assert m["zenoh"]["live_control_requests"] == {"queued": 2, "refused": []}
+    assert m["violations"] == 0 and not m["deadlock"] and m["controller_delivered"] > 0
+
+
+def test_robomotion_control_sends_to_a_running_authority_by_run_id(tmp_path):
+    """Requests sent to a running serve authority (by run id, endpoint and the run's
+    key) are queued with its controller and acknowledged; one sealed under another key
+    is dropped as forged and changes nothing."""
+    run_id = new_run_id()
+    s = wall_scenario(tmp_path, run_id, goal=20)
+    endpoint, secret, procs = start_services(tmp_path, run_id, 2, size=6, scenario=s)
+    try:
+        wait_for_round(endpoint, run_id, bytes.fromhex(secret), 5)
+        send = [*CLI, "control", "reverse", "--run-id", run_id, "--connect", endpoint,
+                "--after", "0"]  # fmt: skip
+        wrong = subprocess.run(
+            send, capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT,
+            env={**os.environ, KEY_ENV: secrets.token_hex(32)},
+        )  # fmt: skip
+        assert wrong.returncode == 0, wrong.stderr
+        ok = subprocess.run(
+            [*send, "--times", "2", "--every", "0.3"],
+            capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT,
+            env={**os.environ, KEY_ENV: secret},
+        )  # fmt: skip
+        assert ok.returncode == 0, ok.stderr
+        assert ok.stdout.startswith(f"reverse: sent to the authority of run {run_id}")
+        out = reap(procs, run_id)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        assert_nothing_left(run_id)
+    assert out["authority"][0] == 0, out["authority"][1]
+    doc = json.loads((tmp_path / "result.json").read_text())
+    reqs = doc["metrics"]["control"]
+    assert [r["count"] for r in reqs] == [1, 2]
+    assert all(r["acknowledged"] is not None for r in reqs)
+    assert doc["zenoh"]["live_control_requests"] == {"queued": 2, "refused": []}
+    assert doc["zenoh"]["frames_rejected"]["forged"] >= 1
+    assert doc["metrics"]["violations"] == 0
 
 
 def test_the_authority_judges_a_move_question_once_and_answers_its_repeats_alike():

@@ -7,6 +7,13 @@ round, sends the hosts the decisions of the round before (``GO``), gathers
 their move requests and role changes (``REQ``) and resolves them with the
 in-process synchronous runtime.  So the trace is the in-process one, byte for
 byte, whatever the number of hosts.
+
+The external controller (``runs/controller.py``) lives beside the authority and
+talks to the fabric runtime as it would to an in-process one: what the modules
+send it (``to_controller``) comes back with the hosts' requests, and each of its
+broadcasts goes out with the next ``GO``, where each host delivers it to its own
+modules with the seeded ``controller_drop`` draws keyed per module, at the very
+point of the round where the in-process runtime would.
 """
 
 from __future__ import annotations
@@ -74,6 +81,16 @@ class FabricRuntime:
         self._counts: dict[str, dict[str, int]] = {h: {} for h in self.hosts}
         self.host_pids: dict[str, int] = {}
         self.round_seconds: list[float] = []
+        self.controller_inbox: list[tuple[int, int, tuple]] = []  # (module, kind, body)
+        self._casts: list[tuple[int, tuple, list[int] | None]] = []  # for the next GO
+
+    def broadcast(self, targets, kind: int, body: tuple = ()) -> int:
+        """The controller's broadcast: sent to the hosts with the next ``GO``
+        (``None`` for every module); each host delivers it to its own modules."""
+        n = len(self.modules)
+        every = isinstance(targets, range) and targets == range(n)
+        self._casts.append((int(kind), tuple(body), None if every else [int(m) for m in targets]))
+        return 0
 
     # -- joining ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -112,8 +129,9 @@ class FabricRuntime:
         log = self._log if self._decided < t else []
         self._decided = t
         sum_x = self.world.sum_x
+        casts, self._casts = self._casts, []
         for h in self.hosts:
-            self.node.send(h, GO, (t, log, go, sum_x))
+            self.node.send(h, GO, (t, log, go, sum_x, casts))
 
     def _gather(self, kind: int, t: int) -> dict[str, Any]:
         """One frame of ``kind`` for round ``t`` from every host (a host that sent
@@ -144,12 +162,16 @@ class FabricRuntime:
         a.begin_step(t)
         requests: list = []
         changes: list = []
-        for _sender, (_, reqs, roles, counts) in self._gather(REQ, t).items():
+        inbox: list = []
+        for _sender, (_, reqs, roles, counts, told) in self._gather(REQ, t).items():
             requests += [tuple(r) for r in reqs]
             changes += [tuple(c) for c in roles]
+            inbox += [tuple(x) for x in told]
             self._counts[_sender] = counts
         # The in-process order: each round's turns run in module id order.
         changes.sort(key=lambda c: c[0])
+        inbox.sort(key=lambda x: x[0])
+        self.controller_inbox += inbox
         core._requests = requests
         a.log = []
         core._resolve()
@@ -218,6 +240,8 @@ async def serve_authority(
     else:
         rt = FabricRuntime(sim.runtime, node, n_hosts, setup, join_timeout)
     sim.runtime = rt  # type: ignore[assignment]
+    sim.controller.runtime = rt  # its broadcasts and answers travel over the fabric
+    rt.controller = sim.controller
     sim.stuck_report = _stuck_placeholder(sim)  # type: ignore[method-assign]
     outcome = await sim.run()
     finals = rt.stop()

@@ -152,10 +152,12 @@ class Host:
             return False
         if kind != GO:
             return True
-        k, log, go, sum_x = payload
+        k, log, go, sum_x, casts = payload
         if k > self.applied:
             rt.apply(k, log, sum_x)
             self.applied = k
+        for cast_kind, body, targets in casts:  # the controller's, after the round
+            rt.cast(cast_kind, body, targets)
         if not go:
             self.node.send(AUTHORITY, COUNTS, (k, rt.message_counters()))
             return True
@@ -166,8 +168,9 @@ class Host:
         self._wait_mail(k)
         requests = rt.take_turns(k + 1)
         changes, rt.role_changes = rt.role_changes, []
+        told, rt.controller_inbox = rt.controller_inbox, []
         rt.transport.flush()
-        self.node.send(AUTHORITY, REQ, (k + 1, requests, changes, rt.message_counters()))
+        self.node.send(AUTHORITY, REQ, (k + 1, requests, changes, rt.message_counters(), told))
         return True
 
     def serve(self) -> None:

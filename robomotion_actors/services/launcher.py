@@ -209,11 +209,6 @@ def zenoh_outcome(
     from ..checks.monitors import Violation
     from ..runs.sim import Outcome
 
-    if scenario.control:
-        raise FabricError(
-            "[[control]]: controller requests run in-process only for now, not over "
-            "--transport zenoh"
-        )
     if scenario.run.model not in ("synchronous", "wallclock"):
         raise FabricError(
             f"run.model (--model): --transport zenoh runs the synchronous model (the "

@@ -202,6 +202,16 @@ class ShardRuntime(SynchronousRuntime):
                 f"{self.world.sum_x} here, {sum_x} at the authority)"
             )
 
+    def cast(self, kind: int, body: tuple, targets: list | None) -> None:
+        """The controller's broadcast to ``targets`` (``None``: every module), for
+        this host's modules among them."""
+        if targets is None:
+            mine: list = self.local
+        else:
+            host_of, me = self.host_of, self.shard
+            mine = [m for m in targets if host_of[m] == me]
+        self.broadcast(mine, kind, body)
+
     def message_counters(self) -> dict[str, int]:
         c = self.counters()
         return {k: c[k] for k in MESSAGE_COUNTERS}

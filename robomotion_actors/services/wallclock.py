@@ -31,11 +31,13 @@ from protocols.qr import Endpoint, dispatch
 
 from ..physics.authority import BUSY, RESERVED, Authority
 from ..physics.lattice import BITS, DELTA
+from ..runs.controller import ControlError
 from ..runtime import ABORTED, DENIED, WallClockRuntime
 from ..transport.zenoh import (
     ANSWER,
     ASK,
     BYE,
+    CONTROL,
     FINAL,
     GO,
     MAIL,
@@ -48,7 +50,8 @@ from ..transport.zenoh import (
 from .authority import AUTHORITY, FabricRuntime, host_name
 from .shard import run_counters, shard_of
 
-BEGIN, END = -1, -2  # markers in a step's events
+CONTROLLER = "control"  # the fabric name of a robomotion control process
+BEGIN, END, CAST = -1, -2, -3  # markers in a step's events (CAST: the controller's)
 STALE_VIEW = "stale view: the neighbourhood changed since the host saw it"
 # A module's questions to the authority: on a "face" of their own (not a lattice face,
 # nor the controller's 6), of one kind, with the body (view, face, kind of move, b or -1).
@@ -103,6 +106,7 @@ class ShardWallClock(WallClockRuntime):
         self.shard = shard
         self.host_of = shard_of(world.pos, n_hosts)
         self.local = [mid for mid in range(world.n) if self.host_of[mid] == shard]
+        self.mine = frozenset(self.local)
         self.out: list[list] = [[] for _ in range(n_hosts)]
         self.asking: dict[int, Endpoint] = {}  # module -> its endpoint, while it awaits a reply
         self._eps: dict[int, Endpoint] = {}  # module -> its endpoint towards the authority
@@ -212,6 +216,10 @@ class ShardWallClock(WallClockRuntime):
                 elif ev[0] == END:
                     a.end_step(ev[1])
                     self.view = ev[1]
+                elif ev[0] == CAST:
+                    _, kind, body, targets = ev
+                    mine = self.local if targets is None else [m for m in targets if m in self.mine]
+                    self.broadcast(mine, kind, body)
                 else:
                     # (A denial reached its module with its reply; the replica replays it
                     # all the same, to judge each grant on the world the authority had.)
@@ -286,9 +294,10 @@ class WallHost:
                 rt.out[i] = []
                 node.send(host_name(i), MAIL, (rt.t, pack_mail(letters)))
         questions = rt.due_questions() if rt.asking else []
-        if questions or rt.role_changes:
+        if questions or rt.role_changes or rt.controller_inbox:
             changes, rt.role_changes = rt.role_changes, []
-            node.send(AUTHORITY, ASK, (questions, changes))
+            told, rt.controller_inbox = rt.controller_inbox, []
+            node.send(AUTHORITY, ASK, (questions, changes, told))
 
     async def run(self) -> None:
         rt = self.host.rt
@@ -379,6 +388,21 @@ class WallFabricRuntime(FabricRuntime):
         self._changed_at: dict[int, int] = {}  # cell -> the latest step it changed in
         self.host_of = shard_of(self.world.pos, len(self.hosts))
         self.desk = MoveDesk(self)
+        self.control_requests: dict[str, Any] = {"queued": 0, "refused": []}
+
+    def _control(self, payload: Any) -> None:
+        """A live request from ``robomotion control`` (a process of its own on the
+        fabric, sealed under the run's key): queued with the controller, which sends it
+        at the end of this step; one it cannot send is counted and said why."""
+        got = self.control_requests
+        if type(payload) is not tuple or len(payload) != 1 or type(payload[0]) is not str:
+            self.node.sealer.rejected["malformed"] += 1
+            return
+        try:
+            self.controller.request(payload[0])
+            got["queued"] += 1
+        except ControlError as e:
+            got["refused"].append(str(e)[:200])
 
     def judge(self, mid: int, view: int, face: int, kind: str, b: int) -> bool:
         """Grant or deny module ``mid``'s move, asked on the host's view of step
@@ -406,7 +430,8 @@ class WallFabricRuntime(FabricRuntime):
         t = self.t + 1
         a = self.authority
         a.begin_step(t)
-        a.log = [(BEGIN, t)]
+        casts, self._casts = self._casts, []
+        a.log = [(BEGIN, t), *((CAST, k, body, targets) for k, body, targets in casts)]
         changes: list = []
         end = self._t0 + t * self.seconds_per_step
         node = self.node
@@ -418,12 +443,16 @@ class WallFabricRuntime(FabricRuntime):
                     break
                 continue
             sender, kind, payload = frame
+            if kind == CONTROL and sender == CONTROLLER:
+                self._control(payload)
+                continue
             if kind != ASK or sender not in self._counts:
                 continue
             try:
-                questions, roles = payload
+                questions, roles, told = payload
                 replies = self.desk.answer(self.hosts.index(sender), questions)
                 roles = [(int(mid), str(name)) for mid, name in roles]
+                told = [(int(mid), int(k), tuple(int(v) for v in body)) for mid, k, body in told]
             except FrameError as e:
                 node.sealer.rejected[e.reason] += 1
                 continue
@@ -433,6 +462,7 @@ class WallFabricRuntime(FabricRuntime):
             if replies:
                 node.send(sender, ANSWER, (replies,))
             changes += roles
+            self.controller_inbox += told
         a.end_step(t)
         a.log.append((END, t))
         for m in a.moves:
@@ -475,7 +505,8 @@ class WallFabricRuntime(FabricRuntime):
                 "answered_again": self.desk.repeated,
                 "sent_by_hosts": sum(int(f.get("questions_sent", 0)) for f in finals.values()),
                 "replies_matched": sum(int(f.get("replies", 0)) for f in finals.values()),
-            }
+            },
+            "live_control_requests": self.control_requests,
         }
 
     def stop(self) -> dict[str, Any]:

@@ -40,10 +40,11 @@ MAC_BYTES = 16
 PREFIX = "robomotion"
 
 # Frame kinds.
-HELLO, SETUP, READY, GO, REQ, MAIL, COUNTS, STOP, FINAL, BYE, ASK, ANSWER = range(1, 13)
+HELLO, SETUP, READY, GO, REQ, MAIL, COUNTS, STOP, FINAL, BYE, ASK, ANSWER, CONTROL = range(1, 14)
 KIND_NAMES = {
     HELLO: "hello", SETUP: "setup", READY: "ready", GO: "go", REQ: "requests", MAIL: "mail",
     COUNTS: "counters", STOP: "stop", FINAL: "final", BYE: "bye", ASK: "ask", ANSWER: "answer",
+    CONTROL: "control",
 }  # fmt: skip
 
 
