@@ -757,6 +757,28 @@ def test_the_authority_judges_a_move_question_once_and_answers_its_repeats_alike
     assert len(judge.calls) == 2
 
 
+def test_the_zenoh_benchmark_measures_each_processs_own_peak_memory():
+    """The cube bench's peaks are per process: started from a process holding 256 MiB,
+    the in-process run, the authority and each host report their own high-water marks
+    (a forked child's ru_maxrss would have shown the parent's 256 MiB), and the run
+    over the hosts made the in-process run's steps and moves."""
+    from robomotion_actors.runs.sim import peak_rss_bytes
+    from robomotion_actors.services.bench import cube_over_hosts
+
+    ballast = b"\x01" * (256 << 20)
+    try:
+        assert peak_rss_bytes() >= 256 << 20
+        c = cube_over_hosts(4, 2, 0)
+    finally:
+        del ballast
+    peaks = [c["in_process_peak_rss_bytes"], c["authority_peak_rss_bytes"],
+             *c["host_peak_rss_bytes"].values()]  # fmt: skip
+    assert len(peaks) == 4 and len(c["host_peak_rss_bytes"]) == 2
+    assert all(8 << 20 < p < 200 << 20 for p in peaks), peaks
+    assert c["same_steps_and_moves"]
+    assert 0 < c["zenoh_join_seconds"] < c["zenoh_run_seconds"]
+
+
 def test_the_zenoh_benchmark_reports_throughput_and_latency_and_stops_its_peer():
     """bench zenoh at a tiny size: a rate per batch size, a median no above the p99,
     and its peer process gone afterwards."""

@@ -44,8 +44,19 @@ def succeeded(metrics: dict[str, Any]) -> bool:
     return all(k in BASELINE_RESULTS for k, v in kinds.items() if v)
 
 
-def peak_rss_bytes() -> int:
-    """Peak resident memory of this process so far."""
+def peak_rss_bytes(pid: int | str = "self") -> int:
+    """Peak resident memory of process ``pid`` (this one by default) so far: its own
+    high-water mark (``VmHWM``), which a new program starts afresh.  (``ru_maxrss``
+    does not: a child forked from a large process inherits the parent's figure, so
+    every process of a multi-host run would show the launcher's.)  ``getrusage``
+    where there is no ``/proc``."""
+    try:
+        with open(f"/proc/{pid}/status", "rb") as f:
+            for line in f:
+                if line.startswith(b"VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 

@@ -81,6 +81,7 @@ class FabricRuntime:
         self._counts: dict[str, dict[str, int]] = {h: {} for h in self.hosts}
         self.host_pids: dict[str, int] = {}
         self.round_seconds: list[float] = []
+        self.join_seconds = 0.0  # from the run's start until every host was ready
         self.controller_inbox: list[tuple[int, int, tuple]] = []  # (module, kind, body)
         self._casts: list[tuple[int, tuple, list[int] | None]] = []  # for the next GO
 
@@ -97,6 +98,7 @@ class FabricRuntime:
         """Wait for every host (up to the join timeout), send each its set-up,
         and wait until each can reach all the others."""
         node = self.node
+        began = time.perf_counter()
         deadline = time.monotonic() + self.join_timeout
         hello: set[str] = set()
         ready: set[str] = set()
@@ -120,6 +122,7 @@ class FabricRuntime:
             elif kind == READY:
                 ready.add(sender)
         self.role_changes.clear()
+        self.join_seconds = time.perf_counter() - began
 
     # -- rounds ----------------------------------------------------------------------------
     def _go(self, go: bool) -> None:
@@ -257,6 +260,7 @@ async def serve_authority(
         "host_peak_rss_bytes": {h: f.get("peak_rss_bytes") for h, f in sorted(finals.items())},
         "host_pids": {h: f.get("pid") for h, f in sorted(finals.items())},
         "frames_rejected": _rejected(node, finals),
+        "join_seconds": rt.join_seconds,
         "round_seconds_median": rounds[len(rounds) // 2] if rounds else 0.0,
         "round_seconds_p99": rounds[min(len(rounds) - 1, int(len(rounds) * 0.99))]
         if rounds

@@ -8,13 +8,17 @@
   with the wall-time ratio, and a larger cube over 2 hosts with each process's
   peak memory.
 
-The peer process is this module run as a script (``python -m
-robomotion_actors.services.bench echo ...``), stopped on every path.
+Each process's peak memory is its own high-water mark (``VmHWM``): the in-process
+run, too, runs in a fresh process of its own, so no figure carries the memory of
+the process that started it.  The peer process and the in-process run are this
+module run as a script (``python -m robomotion_actors.services.bench echo|send|
+inprocess ...``), stopped on every path.
 """
 
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import secrets
 import subprocess
@@ -23,7 +27,17 @@ import time
 from typing import Any
 
 from ..runs.scenario import Scenario
-from ..transport.zenoh import GO, KEY_ENV, MAIL, REQ, STOP, pack_mail, read_key, session_config
+from ..transport.zenoh import (
+    GO,
+    KEY_ENV,
+    MAIL,
+    REQ,
+    STOP,
+    FabricError,
+    pack_mail,
+    read_key,
+    session_config,
+)
 from .fabric import Node
 from .launcher import free_port, run_local
 
@@ -128,20 +142,34 @@ def fabric_bench(
     return out
 
 
-def cube_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any]:
-    """The synchronous cube in-process and over ``hosts`` host processes."""
-    from ..runs.sim import peak_rss_bytes
-
-    s = Scenario.default().override(
+def _cube(size: int, monitor_every: int) -> Scenario:
+    return Scenario.default().override(
         {"world.size": size, "run.model": "synchronous", "run.monitor_every": monitor_every}
     )
+
+
+def in_process_run(size: int, monitor_every: int) -> dict[str, Any]:
+    """The synchronous cube in a fresh process of its own: its metrics, its peak."""
+    cmd = [sys.executable, "-m", "robomotion_actors.services.bench", "inprocess", str(size),
+           str(monitor_every)]  # fmt: skip
     t = time.perf_counter()
-    inproc = asyncio.run(s.to_simulation().run()).metrics
-    inproc_wall = time.perf_counter() - t
+    p = subprocess.run(cmd, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+    if p.returncode != 0:
+        raise FabricError(f"the in-process run failed: {p.stderr.strip()[-300:]}")
+    doc = json.loads(p.stdout)
+    doc["command_seconds"] = time.perf_counter() - t
+    return doc
+
+
+def cube_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any]:
+    """The synchronous cube in-process and over ``hosts`` host processes."""
+    s = _cube(size, monitor_every)
+    inproc = in_process_run(size, monitor_every)
     t = time.perf_counter()
     doc = run_local(s, hosts)
     zenoh_wall = time.perf_counter() - t
     m, z = doc["metrics"], doc["zenoh"]
+    rounds = m["wall_seconds"] - z["join_seconds"]
     return {
         "size": size,
         "hosts": hosts,
@@ -151,11 +179,15 @@ def cube_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any]
         "in_process_run_seconds": inproc["wall_seconds"],
         "zenoh_run_seconds": m["wall_seconds"],
         "wall_ratio": m["wall_seconds"] / inproc["wall_seconds"],
-        "in_process_command_seconds": inproc_wall,
+        # the hosts' start-up (a fresh interpreter, a session, the layout) left out:
+        "zenoh_join_seconds": z["join_seconds"],
+        "zenoh_rounds_seconds": rounds,
+        "rounds_ratio": rounds / inproc["wall_seconds"],
+        "in_process_command_seconds": inproc["command_seconds"],
         "zenoh_command_seconds": zenoh_wall,
         "round_ms_median": z["round_seconds_median"] * 1e3,
         "round_ms_p99": z["round_seconds_p99"] * 1e3,
-        "in_process_peak_rss_bytes": peak_rss_bytes(),
+        "in_process_peak_rss_bytes": inproc["peak_rss_bytes"],
         "authority_peak_rss_bytes": z["authority_peak_rss_bytes"],
         "host_peak_rss_bytes": z["host_peak_rss_bytes"],
     }
@@ -163,9 +195,7 @@ def cube_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any]
 
 def large_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any]:
     """A large cube over ``hosts`` hosts: does it complete, and at what memory?"""
-    s = Scenario.default().override(
-        {"world.size": size, "run.model": "synchronous", "run.monitor_every": monitor_every}
-    )
+    s = _cube(size, monitor_every)
     t = time.perf_counter()
     doc = run_local(s, hosts)
     m, z = doc["metrics"], doc["zenoh"]
@@ -177,6 +207,7 @@ def large_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any
         "violations": m["violations"],
         "steps": m["steps"],
         "run_seconds": m["wall_seconds"],
+        "join_seconds": z["join_seconds"],
         "command_seconds": time.perf_counter() - t,
         "round_ms_median": z["round_seconds_median"] * 1e3,
         "authority_peak_rss_bytes": z["authority_peak_rss_bytes"],
@@ -184,9 +215,21 @@ def large_over_hosts(size: int, hosts: int, monitor_every: int) -> dict[str, Any
     }
 
 
-if __name__ == "__main__":  # the peer process of fabric_bench
-    mode, endpoint, run, count, batch = sys.argv[1:6]
+def _in_process(size: int, monitor_every: int) -> None:
+    """(The child of :func:`in_process_run`) run the cube, print its figures."""
+    from ..runs.sim import peak_rss_bytes
+
+    m = asyncio.run(_cube(size, monitor_every).to_simulation().run()).metrics
+    keys = ("steps", "actuations", "wall_seconds", "reached", "violations")
+    print(json.dumps({**{k: m[k] for k in keys}, "peak_rss_bytes": peak_rss_bytes()}))
+
+
+if __name__ == "__main__":  # the peer process of fabric_bench, or the in-process run
     try:
-        _peer(endpoint, run, mode, int(count), int(batch))
+        if sys.argv[1] == "inprocess":
+            _in_process(int(sys.argv[2]), int(sys.argv[3]))
+        else:
+            mode, endpoint, run, count, batch = sys.argv[1:6]
+            _peer(endpoint, run, mode, int(count), int(batch))
     except KeyboardInterrupt:
         sys.exit(130)
