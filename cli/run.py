@@ -85,6 +85,10 @@ def run(
         int | None, typer.Option(help="Check the invariants every K steps; 0: off.")
     ] = None,
     max_steps: Annotated[int | None, typer.Option(help="Stop after this many steps.")] = None,
+    goal: Annotated[
+        int | None,
+        typer.Option(help="Distance to travel along x (run.goal); default: the length - 1."),
+    ] = None,
     transport: Annotated[
         Transport, typer.Option(help="inprocess, or zenoh: the authority and --hosts hosts.")
     ] = Transport.inprocess,
@@ -125,6 +129,7 @@ def _run(
     json_out: bool,
     monitor_every: int | None,
     max_steps: int | None,
+    goal: int | None,
     transport: Transport,
     hosts: int,
     checkpoint_every: int | None,
@@ -151,6 +156,7 @@ def _run(
             ("output.trace", os.fspath(trace) if trace is not None else None),
             ("run.monitor_every", monitor_every),
             ("run.max_steps", max_steps),
+            ("run.goal", goal),  # after world.size, which resets the goal to its default
         )
         if value is not None
     }
@@ -280,6 +286,7 @@ _OPTIONS = {
     "output.trace": "--trace",
     "run.monitor_every": "--monitor-every",
     "run.max_steps": "--max-steps",
+    "run.goal": "--goal",
 }
 
 

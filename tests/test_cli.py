@@ -162,6 +162,18 @@ def test_run_exits_1_when_the_goal_is_not_reached() -> None:
     assert metrics_of(result)["reached"] is False
 
 
+def test_goal_sets_the_distance_to_travel_also_for_a_cube_given_by_size() -> None:
+    """--goal D stops the run at the first step that travels D, whatever --size says
+    (which alone makes the goal its side - 1); the same run to its own goal goes further."""
+    result = invoke("run", "--size", "6", "--goal", "2", "--json")
+    assert result.exit_code == 0, result.output
+    short = metrics_of(result)
+    assert short["goal"] == 2 and short["reached"] and 2 <= short["distance"] < 3
+    full = metrics_of(invoke("run", "--size", "6", "--json"))
+    assert full["goal"] == 5 and full["steps"] > short["steps"]
+    assert metrics_of(invoke("run", CUBE4, "--goal", "2", "--json"))["goal"] == 2
+
+
 def test_a_deadlock_is_reported_with_the_stuck_lgroups(tmp_path: Path) -> None:
     """With (almost) every message lost nothing moves; the watchdog reports the stuck L-groups."""
     path = scenario_file(
@@ -273,6 +285,7 @@ def test_different_seeds_give_different_traces(tmp_path: Path) -> None:
         ("", ("--drop-rate", "1.5"), "faults.drop (--drop-rate): must be between 0 and 1"),
         ("", ("--seed", "-1"), "run.seed (--seed): must be an integer >= 0, got -1"),
         ("", ("--max-steps", "0"), "run.max_steps (--max-steps): must be an integer >= 1"),
+        ("", ("--goal", "0"), "run.goal (--goal): must be an integer >= 1"),
     ],
 )
 def test_bad_input_exits_2_with_a_message_naming_the_problem(
