@@ -211,6 +211,28 @@ def test_controller_requests_over_zenoh_give_the_in_process_trace(tmp_path, host
     assert trace_hash(over) == trace_hash(inproc)
 
 
+def test_faults_that_heal_mid_run_over_zenoh_give_the_in_process_trace(tmp_path):
+    """run.heal_at over --transport zenoh: the faults stop at the end of step 25 on
+    the authority and on every host, and 2 hosts write the in-process trace."""
+    run_id = new_run_id()
+    s = scenario_file(tmp_path, run_id)
+    s.write_text(s.read_text().replace("seed = 3\n", "seed = 3\nheal_at = 25\n"))
+    s.write_text(
+        s.read_text().replace(
+            "duplicate = 0.1\n", "duplicate = 0.1\nmove_delay_max = 3\nskip_turn = 0.1\n"
+        )
+    )
+    inproc = tmp_path / "in.jsonl"
+    r = subprocess.run([*CLI, "run", str(s), "--trace", str(inproc), "--json"],
+                       capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    over = tmp_path / "z.jsonl"
+    z = run_cli(["run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(over),
+                 "--json"], run_id)  # fmt: skip
+    assert z.returncode == 0, z.stderr
+    assert trace_hash(over) == trace_hash(inproc)
+
+
 # -- the fabric's own faults -----------------------------------------------------------------
 
 

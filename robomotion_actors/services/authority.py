@@ -84,6 +84,13 @@ class FabricRuntime:
         self.join_seconds = 0.0  # from the run's start until every host was ready
         self.controller_inbox: list[tuple[int, int, tuple]] = []  # (module, kind, body)
         self._casts: list[tuple[int, tuple, list[int] | None]] = []  # for the next GO
+        self._heal = False  # tell the hosts, with the next GO, that the faults stopped
+
+    def heal(self) -> None:
+        """The faults stop from now on (``run.heal_at``): here (the move durations the
+        authority draws) and, from the next ``GO`` on, on every host."""
+        self.core.heal()
+        self._heal = True
 
     def broadcast(self, targets, kind: int, body: tuple = ()) -> int:
         """The controller's broadcast: sent to the hosts with the next ``GO``
@@ -133,8 +140,9 @@ class FabricRuntime:
         self._decided = t
         sum_x = self.world.sum_x
         casts, self._casts = self._casts, []
+        heal, self._heal = self._heal, False
         for h in self.hosts:
-            self.node.send(h, GO, (t, log, go, sum_x, casts))
+            self.node.send(h, GO, (t, log, go, sum_x, casts, heal))
 
     def _gather(self, kind: int, t: int) -> dict[str, Any]:
         """One frame of ``kind`` for round ``t`` from every host (a host that sent

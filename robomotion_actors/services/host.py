@@ -152,12 +152,14 @@ class Host:
             return False
         if kind != GO:
             return True
-        k, log, go, sum_x, casts = payload
+        k, log, go, sum_x, casts, heal = payload
         if k > self.applied:
             rt.apply(k, log, sum_x)
             self.applied = k
         for cast_kind, body, targets in casts:  # the controller's, after the round
             rt.cast(cast_kind, body, targets)
+        if heal:  # at the end of that round, as in-process (run.heal_at)
+            rt.heal()
         if not go:
             self.node.send(AUTHORITY, COUNTS, (k, rt.message_counters()))
             return True

@@ -51,7 +51,7 @@ from .authority import AUTHORITY, FabricRuntime, host_name
 from .shard import run_counters, shard_of
 
 CONTROLLER = "control"  # the fabric name of a robomotion control process
-BEGIN, END, CAST = -1, -2, -3  # markers in a step's events (CAST: the controller's)
+BEGIN, END, CAST, HEAL = -1, -2, -3, -4  # markers in a step's events
 STALE_VIEW = "stale view: the neighbourhood changed since the host saw it"
 # A module's questions to the authority: on a "face" of their own (not a lattice face,
 # nor the controller's 6), of one kind, with the body (view, face, kind of move, b or -1).
@@ -216,6 +216,8 @@ class ShardWallClock(WallClockRuntime):
                 elif ev[0] == END:
                     a.end_step(ev[1])
                     self.view = ev[1]
+                elif ev[0] == HEAL:
+                    self.heal()
                 elif ev[0] == CAST:
                     _, kind, body, targets = ev
                     mine = self.local if targets is None else [m for m in targets if m in self.mine]
@@ -390,6 +392,10 @@ class WallFabricRuntime(FabricRuntime):
         self.desk = MoveDesk(self)
         self.control_requests: dict[str, Any] = {"queued": 0, "refused": []}
 
+    def heal(self) -> None:
+        FabricRuntime.heal(self)
+        self.policy = None
+
     def _control(self, payload: Any) -> None:
         """A live request from ``robomotion control`` (a process of its own on the
         fabric, sealed under the run's key): queued with the controller, which sends it
@@ -432,6 +438,9 @@ class WallFabricRuntime(FabricRuntime):
         a.begin_step(t)
         casts, self._casts = self._casts, []
         a.log = [(BEGIN, t), *((CAST, k, body, targets) for k, body, targets in casts)]
+        if self._heal:
+            self._heal = False
+            a.log.append((HEAL,))
         changes: list = []
         end = self._t0 + t * self.seconds_per_step
         node = self.node
