@@ -1,7 +1,7 @@
 """``robomotion control``: send the external controller's requests live (SPEC 6, 10).
 
     robomotion control reverse [SCENARIO] --after 1.5 [--every 2.0 --times 2]
-    robomotion control turn left [SCENARIO]        (turns: not implemented yet)
+    robomotion control turn left [SCENARIO] --after 1.0   (a robot one tunnel wide; right: not yet)
 
 For now the controller is in-process: the scenario is run in the wall-clock model and, beside
 it on the same asyncio loop, a task calls ``Controller.request`` after ``--after`` seconds of
@@ -63,11 +63,17 @@ def reverse(
 def turn(
     side: Annotated[str, typer.Argument(help="left or right")],
     scenario: SCENARIO = None,
+    after: AFTER = 1.0,
+    seconds_per_step: STEP_SECONDS = 0.01,
+    max_steps: MAX_STEPS = None,
+    json_out: JSON_OUT = False,
 ) -> None:
-    """CHANGE-DIRECTION left or right (not implemented yet)."""
+    """CHANGE-DIRECTION, live: the robot (one tunnel wide) turns left; right is not built."""
     if side not in ("left", "right"):
         fail(f"turn {side}: choose left or right")
-    fail(f"turn {side}: CHANGE-DIRECTION (turns) is not implemented yet")
+    if side == "right":
+        fail("turn right: not implemented yet (turn left is, for a robot one tunnel wide)")
+    _live(f"turn-{side}", scenario, after, 1.0, 1, seconds_per_step, max_steps, json_out)
 
 
 def _live(
@@ -113,6 +119,7 @@ def _live(
 async def _run(s: Scenario, request: str, after: float, every: float, times: int) -> dict:
     sim = s.to_simulation()
     controller = sim.controller
+    controller.check(request)  # refused at once, not after the run
 
     async def send() -> None:
         await asyncio.sleep(after)

@@ -69,6 +69,9 @@ class Kind(IntEnum):
     PING = 18
     BACK_CLEAR = 19
     STATUS = 20
+    ACK_CHANGE_DIRECTION = 21
+    BECOME_HEADLESS = 22
+    JUNCTION = 23
 
 
 # Plain-int aliases of the tags, for comparisons on the hot path.

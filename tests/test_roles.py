@@ -332,6 +332,7 @@ ALLOWED_IMPORTS = {
     "free",
     "lchild",
     "lmain",
+    "turn",
 }
 
 

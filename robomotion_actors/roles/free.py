@@ -39,11 +39,15 @@ class Free(Role):
         if kind == o.MOVE_DIRECTION:
             if body[5] < self.rev:
                 return ()  # given before a reversal this module has heard of: too late
+            if body[0] == o.HOLD and self.moving:
+                return None  # a turn junction forms: only once this module stays where it is
             if self.order == o.PUSH_ME and body[0] == o.AHEAD and face == OPPOSITE[self.fwd]:
                 # The path module behind clears the way of stragglers; this one is
                 # the path module of a true-frontend itself, and stays.
                 return ()
-            if self.order == o.PUSH_ME and body[0] != o.PUSH_ME:
+            if self.order == o.PUSH_ME and (
+                body[0] != o.PUSH_ME or (body[1] != self.fwd and body[1] != OPPOSITE[self.fwd])
+            ):  # (a turn: another module behind is asked)
                 ctx.cancel(OPPOSITE[self.fwd], o.PUSH_REQUEST)
             self.order, self.fwd, self.side, self.up, self.face, self.rev = body
             if self.order == o.PUSH_ME:
@@ -69,12 +73,18 @@ class Free(Role):
         if kind == o.INIT_LMAIN:
             from .lmain import LMain
 
-            fwd, side, up, neighbours, rev = body
+            fwd, side, up, neighbours, rev = body[:5]
             if OPPOSITE[face] != fwd:
                 return None
             if rev < self.rev:
                 return ()  # asked before a reversal that this module has heard of
-            ctx.become(LMain(fwd, side, up, o.ALT_FRONT, o.initial_flags(neighbours), rev=rev))
+            flags = o.initial_flags(neighbours)
+            main = LMain(fwd, side, up, o.ALT_FRONT, flags, rev=rev)
+            if len(body) > 5:
+                main.turn = body[5]  # the turns (CHANGE-DIRECTION) acted on before it
+                if len(body) > 7:
+                    main.pending = (body[6], body[7])  # a turn the front will take
+            ctx.become(main)
             return ()
         if kind == o.INIT_LCHILD:
             from .lchild import make_lchild
@@ -89,6 +99,8 @@ class Free(Role):
             return (o.NOT_A_CHILD,)  # asked as an L-child it no longer is
         if kind == o.REVERSE_DIRECTION:
             return ()  # not an L-main: nothing to reverse
+        if kind == o.JUNCTION:
+            return (0,)  # a turn junction asks: held by no L-group (roles/turn.py)
         return None
 
     def on_moved(self, ctx, how):

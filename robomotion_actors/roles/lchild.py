@@ -89,6 +89,10 @@ class LChild(Role):
             return None
         if kind == o.REVERSE_DIRECTION:
             return ()  # not an L-main: nothing to reverse
+        if kind == o.JUNCTION:
+            from .turn import child_question
+
+            return child_question(self, ctx, face, body)
         if kind == o.BECOME_FREE and face == OPPOSITE[self.fwd]:
             # The L-child behind, taken apart, asks for its way into the tunnel.
             return self.behind_order() if self.is_back() else None
@@ -241,6 +245,8 @@ class LChild1(LChild):
             code = o.WAIT_PULL
         elif status == o.BACKEND_CLEAR:
             code = o.FORWARD_PULL
+        elif status == o.TURN_HOLD:
+            code = o.HOLD
         else:  # an alt-frontend moves no free module
             code = o.NONE
         body = o.order(code, self.fwd, self.side, self.up, 0, self.rev) if code else None
@@ -251,6 +257,10 @@ class LChild1(LChild):
         # heard that it may go forward: it would wait for a pull forever.
         if self.status == o.BACKEND_CLEAR and ctx.asking(self.side, o.MOVE_DIRECTION):
             return None
+        if self.status == o.TURN_HOLD and (
+            not ctx.touching(self.side) or ctx.asking(self.side, o.MOVE_DIRECTION)
+        ):
+            return None  # a turn: not before a path module is there and holds
         return ()
 
     def ready_to_dis(self, ctx, final: bool = True) -> tuple | None:
@@ -310,6 +320,10 @@ class LChild2(LChild):
 
 def make_lchild(body: tuple) -> LChild:
     """The L-child an INIT-LCHILD body describes."""
-    child, status, fwd, side, up, rev = body
+    child, status, fwd, side, up, rev = body[:6]
+    if child == o.LCHILD_TEMP:
+        from .turn import TempChild
+
+        return TempChild(status, fwd, side, up, rev, body[6])
     cls = LChild1 if child == o.LCHILD1 else LChild2
     return cls(status, fwd, side, up, rev)

@@ -58,7 +58,7 @@ _STATUS_QUESTIONS = (
 
 
 class LMain(Role):
-    __slots__ = ("fwd", "side", "up", "status", "flags", "acks", "phase", "dirty", "rev")
+    __slots__ = ("fwd", "side", "up", "status", "flags", "acks", "phase", "dirty", "rev", "turns")
     name = "lmain"
 
     def __init__(
@@ -80,6 +80,30 @@ class LMain(Role):
         self.phase = B_WAIT if status == o.BACKEND else 0
         self.dirty = True
         self.rev = rev  # REVERSE-DIRECTION requests acted on (the next one expected: rev + 1)
+        # CHANGE-DIRECTION: the count of those acted on (by this L-group or before it was made,
+        # low 16 bits) and the one to take at the next front hand-over (count * 4 + turn + 1,
+        # above them; 0: none).  One int, so that the state stays a short flat tuple.
+        self.turns = 0
+
+    @property
+    def turn(self) -> int:
+        """The count of CHANGE-DIRECTION requests acted on."""
+        return self.turns & 0xFFFF
+
+    @turn.setter
+    def turn(self, count: int) -> None:
+        self.turns = self.turns & ~0xFFFF | count & 0xFFFF
+
+    @property
+    def pending(self) -> tuple[int, int] | None:
+        """``(count, turn)`` of the turn this frontend will take, or ``None``."""
+        p = self.turns >> 16
+        return (p >> 2, (p & 3) - 1) if p else None
+
+    @pending.setter
+    def pending(self, value: tuple[int, int] | None) -> None:
+        p = 0 if value is None else value[0] << 2 | value[1] + 1
+        self.turns = self.turns & 0xFFFF | p << 16
 
     # -- the L-children -----------------------------------------------------------------
     def _init_children(self, ctx, present_only: bool = False) -> None:
@@ -125,6 +149,16 @@ class LMain(Role):
                     self.flags |= bit
                     ctx.stay_awake()
             return
+        if kind == o.CHANGE_DIRECTION and face == o.CONTROLLER_FACE:
+            count, turn = body[0], body[1]
+            if count <= self.turn:
+                ctx.to_controller(o.ACK_CHANGE_DIRECTION, (count,))
+            elif count == self.turn + 1 and self.pending is None:
+                from .turn import may_turn
+
+                if may_turn(self, turn):
+                    self.pending = (count, turn)  # taken at the next front hand-over
+            return
         if kind == o.REVERSE_DIRECTION and face == o.CONTROLLER_FACE:
             count = body[0]
             if count == self.rev + 1 and not self._spreading(ctx):
@@ -143,6 +177,10 @@ class LMain(Role):
                 for k in range(self.rev + 1, count + 1):
                     self._reverse(ctx, k, face)
             return () if count <= self.rev else None
+        if kind == o.BECOME_HEADLESS or kind == o.JUNCTION:
+            from .turn import headless_question
+
+            return headless_question(self, ctx, face, kind, body)
         if body and body[-1] != self.rev and kind in o.BETWEEN_GROUPS:
             return None  # asked in another direction: wait until both agree
         if kind == o.DIS_READY:
@@ -165,7 +203,12 @@ class LMain(Role):
             if status == o.ALT_FRONT:
                 return None  # not before it holds the true-frontend status itself
             if status == o.TRUE_FRONT:
-                self._set_status(ctx, o.MIDDLE)
+                if len(body) == 3:  # the L-group ahead will turn (roles/turn.py)
+                    from .turn import hold
+
+                    hold(self, ctx)
+                else:
+                    self._set_status(ctx, o.MIDDLE)
             return ()
         if kind == o.BECOME_BACKEND and face == OPPOSITE[fwd]:
             if self.status == o.MIDDLE:
@@ -185,12 +228,21 @@ class LMain(Role):
         return None
 
     def on_reply(self, ctx, face, kind, body):
+        if kind == o.BECOME_HEADLESS or kind == o.JUNCTION:
+            from .turn import deciding_reply
+
+            deciding_reply(self, ctx, face, kind, body)
+            return
         if kind == o.INIT_LCHILD:
             self.acks |= V_ACK if face == self.up else H_ACK
         elif kind == o.STOP_BEING_FRONTEND:
             # BECOME-TRUE-FRONTEND: the L-group behind gave up its frontend status.
             if self.status == o.ALT_FRONT:
                 self._set_status(ctx, o.TRUE_FRONT)
+                if self.pending is not None:
+                    from .turn import start
+
+                    start(self, ctx)
         elif kind == o.INIT_LMAIN or kind == o.REVERSE_DIRECTION:
             pass
         elif body and body[-1] != self.rev and kind in o.BETWEEN_GROUPS:
@@ -340,13 +392,18 @@ class LMain(Role):
                     ctx.ask(left, o.ASM_READY, (self.rev,))
             if flags & o.ASM_BELOW and flags & o.ASM_LEFT and ctx.touching(self.fwd):
                 nb = flags & o.NEIGHBOURS
-                ctx.ask(self.fwd, o.INIT_LMAIN, (self.fwd, self.side, self.up, nb, self.rev))
+                body = (self.fwd, self.side, self.up, nb, self.rev)
+                if self.turn or self.pending:
+                    body = (*body, self.turn, *(self.pending or ()))
+                ctx.ask(self.fwd, o.INIT_LMAIN, body)
                 self.phase = F_ASKED
         elif status == o.ALT_FRONT:
             # Complete: take the true-frontend status from the L-group behind.
             behind = OPPOSITE[self.fwd]
             if complete and not ctx.asking(behind, o.STOP_BEING_FRONTEND):
-                ctx.ask(behind, o.STOP_BEING_FRONTEND, (self.rev,))
+                # (With a turn to take, the L-group behind is told: its path module holds.)
+                body = (*self.pending, self.rev) if self.pending else (self.rev,)
+                ctx.ask(behind, o.STOP_BEING_FRONTEND, body)
         else:
             self._backend(ctx, complete, dirty)
 
@@ -379,7 +436,8 @@ class LMain(Role):
                 self.phase = phase = B_CLEAR
             elif not ctx.asking(self.up, o.READY_TO_DIS):
                 # (On a first pass of two, L-child-1 must keep its path module waiting.)
-                ctx.ask(self.up, o.READY_TO_DIS, (0 if self.flags & o.RECHECK else 1,))
+                final = 0 if self.flags & (o.RECHECK | o.JUNCTION_G) else 1
+                ctx.ask(self.up, o.READY_TO_DIS, (final,))
         if phase == B_CLEAR and self.flags & o.RECHECK:
             # Made a backend by a reversal: a free module still on its way by an order
             # of the old direction (or a move granted before it) may have landed behind

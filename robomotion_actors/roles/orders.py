@@ -18,7 +18,11 @@ from ..physics.lattice import OPPOSITE
 
 # What an L-group knows of its place in the tunnel (sent to the L-children).
 MIDDLE, ALT_FRONT, TRUE_FRONT, BACKEND, BACKEND_CLEAR = range(5)
-STATUS_NAMES = ("middle", "alt-frontend", "true-frontend", "backend", "backend-clear")
+# An L-child-1 whose L-group is asked to become HEADLESS (a turn): its path module holds.
+TURN_HOLD = 5
+STATUS_NAMES = (
+    "middle", "alt-frontend", "true-frontend", "backend", "backend-clear", "turn-hold",
+)  # fmt: skip
 
 # Orders for free modules (the first int of a MOVE-DIRECTION body).
 NONE = 0
@@ -30,13 +34,15 @@ FORWARD_PULL = 5  # path space of a cleared backend: move forward, pulling any m
 GOTO = 6  # one step along the given face
 GOTO_ENTER = 7  # one step along the given face, then ENTER
 ENTER = 8  # behind the path space: slide into the tunnel (or be pulled in)
+HOLD = 9  # path space behind a turning front: stay, push nobody (a turn junction is forming)
 ORDER_NAMES = (
     "none", "forward", "push-me", "ahead", "wait-pull", "forward-pull", "goto", "goto-enter",
-    "enter",
+    "enter", "hold",
 )
 
 # L-child kinds (INIT-LCHILD bodies).
 LCHILD1, LCHILD2 = 1, 2
+LCHILD_TEMP = 3  # the PULLER's temporary L-child of a turn junction (roles/turn.py)
 NOT_A_CHILD = 2  # the answer to READY-TO-DIS from a free module in an L-child place
 
 # L-main flags: neighbours that exist, and what they have told it.
@@ -44,6 +50,7 @@ HAS_ABOVE, HAS_BELOW, HAS_LEFT, HAS_RIGHT = 1, 2, 4, 8
 DIS_UP, DIS_SIDE, ASM_BELOW, ASM_LEFT = 16, 32, 64, 128
 ASM_TOLD = 256  # a front L-main told above and right that its column is complete
 RECHECK = 512  # a backend made by a reversal: checks behind it twice (stragglers may land late)
+JUNCTION_G = 1024  # the old frame's L-group G of a turn junction (roles/turn.py)
 NEIGHBOURS = HAS_ABOVE | HAS_BELOW | HAS_LEFT | HAS_RIGHT
 
 MOVE_DIRECTION = int(Kind.MOVE_DIRECTION)
@@ -59,6 +66,13 @@ ASM_READY = int(Kind.ASM_READY)
 BACK_CLEAR = int(Kind.BACK_CLEAR)
 REVERSE_DIRECTION = int(Kind.REVERSE_DIRECTION)
 ACK_REVERSE_DIRECTION = int(Kind.ACK_REVERSE_DIRECTION)
+CHANGE_DIRECTION = int(Kind.CHANGE_DIRECTION)
+ACK_CHANGE_DIRECTION = int(Kind.ACK_CHANGE_DIRECTION)
+BECOME_HEADLESS = int(Kind.BECOME_HEADLESS)
+JUNCTION = int(Kind.JUNCTION)
+
+# CHANGE-DIRECTION bodies: (count, turn); the turn seen facing ``fwd`` with ``up`` up.
+LEFT, RIGHT = 1, -1
 
 # Questions between L-groups: their body ends with the asker's count of reversals,
 # and only an L-main with the same count answers.

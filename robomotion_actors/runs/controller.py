@@ -33,10 +33,13 @@ REVERSE = "reverse"
 TURN_LEFT = "turn-left"
 TURN_RIGHT = "turn-right"
 REQUESTS = (REVERSE, TURN_LEFT, TURN_RIGHT)
-IMPLEMENTED = (REVERSE,)
+IMPLEMENTED = (REVERSE, TURN_LEFT)
 
 _ACK = int(Kind.ACK_REVERSE_DIRECTION)
 _REVERSE = int(Kind.REVERSE_DIRECTION)
+_TURN = int(Kind.CHANGE_DIRECTION)
+_ACK_TURN = int(Kind.ACK_CHANGE_DIRECTION)
+_TURNS = {TURN_LEFT: 1, TURN_RIGHT: -1}  # CHANGE-DIRECTION bodies: (count, turn)
 
 
 class ControlError(ValueError):
@@ -118,20 +121,43 @@ class Controller:
         self.current: Sent | None = None
         self.done: list[Sent] = []
         self.reversals = 0  # counters handed out so far
+        self.turns = 0  # the same for CHANGE-DIRECTION (counted apart)
         self._last = 0  # the step of the latest broadcast
         self.t = 0
 
     # -- the public surface ---------------------------------------------------------------
-    def request(self, kind: str, t: int | None = None) -> Sent:
-        """Queue a request: ``"reverse"`` (``"turn-left"`` and ``"turn-right"`` are not
-        implemented yet and are refused).  ``t``: the step it is asked at (default: the
-        last step the controller saw); it goes out at the next :meth:`step`."""
+    def check(self, kind: str) -> None:
+        """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
         if kind not in IMPLEMENTED:
-            raise ControlError(f"{kind}: CHANGE-DIRECTION (turns) is not implemented yet")
-        self.reversals += 1
-        sent = Sent(kind, self.reversals, self.t if t is None else t)
+            raise ControlError(
+                f"{kind}: not implemented yet (turn-left is, for a robot one tunnel wide)"
+            )
+        if kind != REVERSE and len(self.tunnels) != 1:
+            raise ControlError(
+                f"{kind}: turns are built for a robot one tunnel wide only so far "
+                f"(this one has {len(self.tunnels)} tunnels)"
+            )
+        if self.turns or (kind != REVERSE and self.reversals):
+            raise ControlError(
+                f"{kind}: a turn is built only as the one request of a run so far (no turn after "
+                "a reversal or another turn, nothing after a turn)"
+            )
+
+    def request(self, kind: str, t: int | None = None) -> Sent:
+        """Queue a request: ``"reverse"``, ``"turn-left"`` or ``"turn-right"`` (REVERSE-DIRECTION
+        and CHANGE-DIRECTION are numbered apart, 1, 2, ... each).  ``t``: the step it is
+        asked at (default: the last step the controller saw); it goes out at the next
+        :meth:`step`."""
+        self.check(kind)
+        if kind == REVERSE:
+            self.reversals += 1
+            count = self.reversals
+        else:
+            self.turns += 1
+            count = self.turns
+        sent = Sent(kind, count, self.t if t is None else t)
         self._queue.append(sent)
         return sent
 
@@ -158,8 +184,9 @@ class Controller:
         if inbox:
             rt.controller_inbox = []
             if cur is not None:
+                want = _ACK if cur.request == REVERSE else _ACK_TURN
                 for mid, kind, body in inbox:
-                    if kind == _ACK and body and body[0] == cur.count:
+                    if kind == want and body and body[0] == cur.count:
                         cur.tunnels_acknowledged.add(self.tunnel_of(mid))
         if cur is not None and cur.tunnels_acknowledged >= self.tunnels:
             cur.acknowledged = t
@@ -181,6 +208,9 @@ class Controller:
             self._send(cur, range(len(rt.modules)))
 
     def _send(self, cur: Sent, targets: Sequence[int]) -> None:
-        self.runtime.broadcast(targets, _REVERSE, (cur.count,))
+        if cur.request == REVERSE:
+            self.runtime.broadcast(targets, _REVERSE, (cur.count,))
+        else:
+            self.runtime.broadcast(targets, _TURN, (cur.count, _TURNS[cur.request]))
         cur.broadcasts += 1
         self._last = self.t

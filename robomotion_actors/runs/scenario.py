@@ -32,11 +32,11 @@
     repeat_every = 1          # steps between repeats, until every tunnel acknowledged
 
     [[control]]               # requests, sent in order, one at a time
-    request = "reverse"       # reverse (turn-left and turn-right: not implemented yet)
+    request = "reverse"       # reverse | turn-left (one tunnel wide; turn-right: not yet)
     at = 40                   # at this step, or: at_distance = 2.5 (units travelled)
 
     [[route]]                 # instead of run.goal: legs travelled in order (runs/route.py)
-    direction = "+x"          # +x | -x (+y and -y need turns: not implemented yet)
+    direction = "+x"          # +x | -x | +y (after a turn-left; -y needs turn-right: not yet)
     length = 3                # units; the goal is the sum of the legs' lengths
 
 Every table forbids unknown keys. ``load_scenario`` turns every problem (a
@@ -388,8 +388,10 @@ class ControlEntry(_Table):
     def _one_time(self) -> ControlEntry:
         if (self.at is None) == (self.at_distance is None):
             raise ValueError('give exactly one of "at" (a step) and "at_distance" (units)')
-        if self.request != "reverse":
-            raise ValueError(f"{self.request}: CHANGE-DIRECTION (turns) is not implemented yet")
+        if self.request == "turn-right":
+            raise ValueError(
+                "turn-right: not implemented yet (turn-left is, for a robot one tunnel wide)"
+            )
         return self
 
     def entry(self) -> tuple[str, int | None, float | None]:
@@ -409,10 +411,10 @@ class Leg(_Table):
 
     @model_validator(mode="after")
     def _needs_no_turn(self) -> Leg:
-        if self.direction in ("+y", "-y"):
+        if self.direction == "-y":
             raise ValueError(
-                f"a leg along {self.direction} needs a turn (CHANGE-DIRECTION), which is not "
-                "implemented yet; legs go along +x or -x (a reversal between them)"
+                "a leg along -y needs a right turn (CHANGE-DIRECTION), which is not "
+                "implemented yet; legs go along +x, -x, or +y (after a turn-left)"
             )
         return self
 
@@ -485,6 +487,21 @@ class Scenario(_Table):
             raise ValueError("give run.goal or [[route]], not both (a route's goal is its length)")
         if sum(leg.length for leg in self.route) > MAX_STEPS:
             raise ValueError(f"route: the legs' lengths add up to more than {MAX_STEPS:,}")
+        return self
+
+    @model_validator(mode="after")
+    def _turns_one_tunnel_wide(self) -> Scenario:
+        turns = sum(c.request != "reverse" for c in self.control)
+        if not turns:
+            return self
+        sides = self.world.sides if self.world.shape == "box" else None
+        if sides is None or tuple(sides[1:]) != (2, 2):
+            raise ValueError(
+                "control: turns are built for a robot one tunnel wide only so far "
+                '(shape = "box", sides = [a, 2, 2])'
+            )
+        if len(self.control) > 1:
+            raise ValueError("control: a turn is built only as the one request of a run so far")
         return self
 
     @model_validator(mode="after")

@@ -1,0 +1,497 @@
+"""CHANGE-DIRECTION: the roles of a turn junction (paper, sections 3.6 and 7.3; docs/turns.md).
+
+Built so far: a robot one tunnel wide (no L-group above, below or beside), turning toward its
+L-groups' ``side`` (facing ``+x`` with ``+z`` up and the L-children-2 at ``+y``: a left turn).
+Old frame ``(ofwd, oside, up)``, new frame ``(nfwd, nside, up)`` with ``nfwd = oside`` and
+``nside = ofwd``.  With the true-frontend ``Y`` at slice ``X+2`` and the L-group ``R0`` behind it
+at ``X+1`` (docs/turns.md's table):
+
+1. The controller's CHANGE-DIRECTION reaches ``Y`` (only a true-frontend L-main acts on it; the
+   others ignore it, and every L-main that acted on it, or was made after, acknowledges it).
+   ``Y`` asks the L-main behind, ``R0``, to BECOME-HEADLESS (question-reply): ``R0`` makes its
+   L-child-1 give its path module the order HOLD, answered only by a module not on its way
+   out, so no module is pushed out of ``Y``'s path space any more.
+2. ``Y`` then checks, in the order the last module pushed out would go, that nothing stands
+   ahead: ahead of its path module (asked through its L-child-1), of its L-child-1, of its
+   L-child-2, and of itself.  Any of them occupied: the turn is called off (``R0`` lets its
+   path module go again) and waits for the controller's next broadcast.
+3. ``Y`` asks ``R0`` to COMMIT: ``R0`` becomes :class:`JunctionG` (still the old frame's L-main
+   of the slice ``G``), which makes its L-child-2 the new row 1's L-main, the **PULLER**
+   (:class:`Puller`); ``Y`` makes its L-child-1 the **PUSHER**'s temporary child
+   (:class:`Pusher`) and its L-child-2 the new row 1's L-child-2 (the shared child), and
+   becomes :class:`Headless` itself (the PUSHER's L-main: the new row 0's L-child-2 to be).
+   The PULLER makes ``G``'s held path module its temporary L-child (:class:`TempChild`).
+4. The flow: the temporary child pulls each module arriving behind it (``G``'s path space) into
+   the corner (the new row 1's path space) once the corner is empty, and the pulled module
+   takes its place (the PULLER re-initialises whoever stands there); a module in the corner
+   with PUSH-ME is pushed out along ``nfwd`` by the PUSHER's temporary child, which slides back;
+   the new section's front is then assembled as any front.
+5. The old section comes apart as ever; its last L-group hands its backend status to ``G``
+   (``JunctionG``, with the PULLER as its L-child-2 and the temporary child as its path module,
+   waiting to pull), which directs the modules behind it in the old frame; once ``G`` finds the
+   spaces behind it clear, ``R0`` takes the new frame as the new row 0's L-main, a backend,
+   and the junction is two ordinary L-groups of the new section.
+
+Not built yet (see docs/turns.md): turning away from ``side`` (a right turn with this layout),
+stacked and side-by-side tunnels, a REVERSE-DIRECTION during a turn.
+"""
+
+from __future__ import annotations
+
+from ..physics.lattice import OPPOSITE, VECTORS
+from ..physics.rules import PULL, PUSH, SLIDE
+from ..runtime.actor import MOVED, PULLED, PUSHED, Role
+from . import orders as o
+from .free import Free
+from .lchild import LChild1, LChild2, direct
+from .lmain import B_CLEAR, B_WAIT, V_ACK, LMain
+
+# JUNCTION question tags (the first int of the body).
+J_RELEASE = 2  # the turn is called off: let the path module go
+J_COMMIT = 3  # to R0: become the junction's G
+J_ROW1 = 4  # to R0's L-child-2: become the PULLER (new row 1's L-main)
+J_PUSHER = 5  # to Y's L-child-1: become the PUSHER's temporary child
+J_SHARED = 6  # to Y's L-child-2: become the shared L-child (new row 1's L-child-2)
+J_AHEAD = 7  # held in place by an L-group? (an L-group module: 1; a free module: 0)
+
+# L-main phases of a turn.
+J_HOLD = 9  # R0: its path module holds (asked to become headless)
+T_HEADLESS, T_COMMIT = 10, 11  # Y: deciding
+
+
+def cross(a: int, b: int) -> int:
+    """The face along ``a x b`` (both faces perpendicular)."""
+    u, v = VECTORS[a], VECTORS[b]
+    w = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+    return VECTORS.index(w)
+
+
+def turned(fwd: int, up: int, turn: int) -> int:
+    """The new forward face of a turn (LEFT or RIGHT) facing ``fwd`` with ``up`` up."""
+    left = cross(up, fwd)
+    return left if turn == o.LEFT else OPPOSITE[left]
+
+
+def path_code(status: int) -> int:
+    """The order of an L-group's path module in ``status`` (as L-child-1 gives it)."""
+    if status == o.MIDDLE:
+        return o.FORWARD
+    if status == o.TRUE_FRONT:
+        return o.PUSH_ME
+    if status == o.BACKEND:
+        return o.WAIT_PULL
+    if status == o.BACKEND_CLEAR:
+        return o.FORWARD_PULL
+    return o.NONE
+
+
+# -- the deciding frontend (called from LMain) -------------------------------------------------
+def may_turn(m: LMain, turn: int) -> bool:
+    """May the frontend L-main ``m`` take on this turn (one tunnel wide, toward its side)?"""
+    status = m.status
+    if status != o.TRUE_FRONT and status != o.ALT_FRONT:
+        return False
+    if m.flags & o.NEIGHBOURS or (status == o.ALT_FRONT and m.phase == 2):  # F_REVERSED
+        return False
+    return turned(m.fwd, m.up, turn) == m.side
+
+
+def hold(m: LMain, ctx) -> None:
+    """``R0``: a true-frontend asked STOP-BEING-FRONTEND by the alt-frontend ahead, which will
+    turn.  It becomes a middle L-group whose path module holds (never FORWARD: nobody is pushed
+    out of the new true-frontend's path space), and answers BECOME-HEADLESS once it holds."""
+    m.status = o.MIDDLE
+    m.phase = J_HOLD
+    m.pending = None
+    m.dirty = True
+    m.acks = 0
+    frame = (m.fwd, m.side, m.up, m.rev)
+    ctx.ask(m.up, o.INIT_LCHILD, (o.LCHILD1, o.TURN_HOLD, *frame))
+    ctx.ask(m.side, o.INIT_LCHILD, (o.LCHILD2, o.MIDDLE, *frame))
+    ctx.stay_awake()
+
+
+def start(m: LMain, ctx) -> None:
+    """``Y``: just the true-frontend, with a turn to take: ask ``R0`` to become headless."""
+    count, turn = m.pending
+    m.phase = T_HEADLESS
+    ctx.ask(OPPOSITE[m.fwd], o.BECOME_HEADLESS, (count, turn, m.rev))
+
+
+def call_off(m: LMain, ctx, release: bool) -> None:
+    m.pending = None
+    m.phase = 0
+    if release:
+        ctx.ask(OPPOSITE[m.fwd], o.JUNCTION, (J_RELEASE,))
+    ctx.stay_awake()
+
+
+def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
+    """Replies to the deciding true-frontend ``Y``."""
+    phase = m.phase
+    if m.pending is None or face != OPPOSITE[m.fwd]:
+        return
+    count, turn = m.pending
+    if kind == o.BECOME_HEADLESS and phase == T_HEADLESS:
+        if body[0] == 1 and m.status == o.TRUE_FRONT and not ctx.touching(m.fwd):
+            m.phase = T_COMMIT
+            ctx.ask(OPPOSITE[m.fwd], o.JUNCTION, (J_COMMIT, count, turn))
+        else:
+            call_off(m, ctx, body[0] == 1)
+    elif kind == o.JUNCTION and phase == T_COMMIT:
+        if body[0] != 1:
+            call_off(m, ctx, False)
+            return
+        nfwd = turned(m.fwd, m.up, turn)
+        frame = (count, turn, m.rev, nfwd, m.fwd)
+        ctx.become(Headless(m.fwd, m.side, m.up, m.rev, count))
+        ctx.ask(m.up, o.JUNCTION, (J_PUSHER, *frame))
+        ctx.ask(m.side, o.JUNCTION, (J_SHARED, *frame))
+        ctx.to_controller(o.ACK_CHANGE_DIRECTION, (count,))
+
+
+# -- R0, the L-main behind the deciding one ----------------------------------------------------
+def headless_question(m: LMain, ctx, face: int, kind: int, body: tuple):
+    """BECOME-HEADLESS and the JUNCTION questions to ``R0`` (from the true-frontend ahead)."""
+    if face != m.fwd:
+        return None
+    if kind == o.BECOME_HEADLESS:
+        if m.status != o.MIDDLE or m.phase not in (0, J_HOLD) or body[-1] != m.rev:
+            return (0,)
+        if m.phase == 0:
+            return (0,)  # not held (it was not the true-frontend asked to stop being it)
+        return (1,) if m.complete else None
+    tag = body[0]
+    if tag == J_RELEASE:
+        if m.status == o.MIDDLE and m.phase == J_HOLD:
+            m.phase = 0
+            m._set_status(ctx, o.MIDDLE)
+        return ()
+    if tag == J_COMMIT:
+        if m.status != o.MIDDLE or m.phase != J_HOLD or not m.complete:
+            return (0,)
+        _, count, turn = body
+        nfwd = turned(m.fwd, m.up, turn)
+        ctx.become(JunctionG(m, nfwd, count, turn))
+        return (1,)
+    return None
+
+
+class JunctionG(LMain):
+    """``R0``: the old frame's L-main of the slice ``G`` until the old section is gone behind it,
+    then the new row 0's L-main (a backend) in the new frame."""
+
+    __slots__ = ("nfwd", "nside", "tdir")
+    name = "lmain"
+
+    def __init__(self, m: LMain, nfwd: int, count: int, turn: int) -> None:
+        LMain.__init__(self, m.fwd, m.side, m.up, o.MIDDLE, m.flags | o.JUNCTION_G, True, m.rev)
+        self.turn = count
+        self.nfwd = nfwd
+        self.nside = m.fwd
+        self.tdir = turn
+
+    def on_start(self, ctx) -> None:
+        frame = (self.turn, self.tdir, self.rev, self.nfwd, self.nside)
+        ctx.ask(self.side, o.JUNCTION, (J_ROW1, *frame))
+        ctx.stay_awake()
+
+    def _backend(self, ctx, complete: bool, dirty: bool) -> None:
+        if self.flags & o.JUNCTION_G and self.phase == B_CLEAR:  # the old section is gone
+            self.flags = o.initial_flags(0)
+            self.fwd, self.side = self.nfwd, self.nside
+            self.status = o.BACKEND
+            self.phase = B_WAIT
+            self.dirty = True
+            self._init_children(ctx)
+            ctx.watch(self.watched())
+            ctx.stay_awake()
+            return
+        LMain._backend(self, ctx, complete, dirty)
+
+
+class Headless(Role):
+    """``Y`` after the decision: the PUSHER's L-main, the new row 0's L-child-2 once ``R0``
+    takes the new frame (its INIT-LCHILD comes from ``R0``, along the old ``-fwd``)."""
+
+    __slots__ = ("fwd", "side", "up", "rev", "turn")
+    name = "lmain"  # the PUSHER L-main (paper, 7.3); an L-main no longer of the tunnel's line
+
+    def __init__(self, fwd: int, side: int, up: int, rev: int, turn: int) -> None:
+        self.fwd, self.side, self.up, self.rev, self.turn = fwd, side, up, rev, turn
+
+    def on_tell(self, ctx, face, kind, body):
+        if kind == o.CHANGE_DIRECTION and face == o.CONTROLLER_FACE and body[0] <= self.turn:
+            ctx.to_controller(o.ACK_CHANGE_DIRECTION, (body[0],))
+
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.INIT_LCHILD and face == OPPOSITE[self.fwd] and body[2] != self.fwd:
+            from .lchild import make_lchild
+
+            ctx.become(make_lchild(body))
+            return ()
+        if kind == o.DIS_READY:
+            return (body[0],)
+        return None
+
+
+# -- the PULLER (R0's L-child-2) and its temporary child --------------------------------------
+def child_question(c, ctx, face: int, body: tuple):
+    """JUNCTION questions to an L-child (of ``Y`` or of ``R0``)."""
+    tag = body[0]
+    if tag == J_AHEAD:
+        return (1,)
+    if len(body) < 6:
+        return None
+    _, count, turn, rev, nfwd, nside = body
+    if tag == J_ROW1 and c.child == o.LCHILD2 and face == c.to_main():
+        ctx.become(Puller(c.fwd, c.side, c.up, rev, count, nfwd, nside))
+        return ()
+    if tag == J_PUSHER and c.child == o.LCHILD1 and face == c.to_main():
+        ctx.become(Pusher(nfwd, nside, c.up, rev, count))
+        return ()
+    if tag == J_SHARED and c.child == o.LCHILD2 and face == c.to_main():
+        ctx.become(LChild2(o.TRUE_FRONT, nfwd, nside, c.up, rev))
+        return ()
+    return None
+
+
+class Puller(LMain):
+    """The new row 1's L-main (a true-frontend in the new frame) that is also, in the old frame,
+    ``G``'s L-child-2: it answers ``G``'s INIT-LCHILD and READY-TO-DIS, and directs the modules
+    behind it (old frame) once ``G`` is a backend.  Its L-child-1 place holds the temporary
+    child; whoever a pull puts there is made the temporary child again."""
+
+    __slots__ = ("ofwd", "oside", "gstat")
+    name = "lmain"
+
+    def __init__(
+        self, ofwd: int, oside: int, up: int, rev: int, count: int, nfwd: int, nside: int
+    ) -> None:
+        LMain.__init__(self, nfwd, nside, up, o.TRUE_FRONT, o.initial_flags(0), False, rev)
+        self.turn = count
+        self.ofwd = ofwd
+        self.oside = oside
+        self.gstat = o.MIDDLE
+
+    def _old_order(self) -> tuple:
+        # Old frame, behind L-child-2: go behind the L-main.
+        return o.order(o.GOTO, self.ofwd, self.oside, self.up, OPPOSITE[self.oside], self.rev)
+
+    def _g_back(self) -> bool:
+        return self.gstat == o.BACKEND or self.gstat == o.BACKEND_CLEAR
+
+    def _init_children(self, ctx, present_only: bool = False) -> None:
+        LMain._init_children(self, ctx, present_only)
+        body = (o.LCHILD_TEMP, self.status, self.fwd, self.side, self.up, self.rev)
+        ctx.ask(self.up, o.INIT_LCHILD, (*body, OPPOSITE[self.ofwd]))
+
+    def watched(self) -> int:
+        mask = LMain.watched(self) | 1 << self.up
+        if self._g_back():
+            mask |= 1 << OPPOSITE[self.ofwd]
+        return mask
+
+    def on_question(self, ctx, face, kind, body):
+        if face == OPPOSITE[self.oside] and kind == o.INIT_LCHILD and len(body) == 6:
+            self.gstat = body[1]
+            self.dirty = True
+            ctx.stay_awake()
+            return ()
+        if face == OPPOSITE[self.oside] and kind == o.READY_TO_DIS:
+            return (0 if ctx.touching(OPPOSITE[self.ofwd]) else 1,)
+        if face == OPPOSITE[self.ofwd] and kind == o.BECOME_FREE:
+            return self._old_order() if self._g_back() else None
+        return LMain.on_question(self, ctx, face, kind, body)
+
+    def on_tick(self, ctx):
+        dirty = self.dirty
+        up = self.up
+        if ctx.contact_changed(up) and ctx.touching(up) and not dirty:
+            # A pull put another module in the temporary child's place.
+            self.acks &= ~V_ACK
+            body = (o.LCHILD_TEMP, self.status, self.fwd, self.side, up, self.rev)
+            ctx.ask(up, o.INIT_LCHILD, (*body, OPPOSITE[self.ofwd]))
+        LMain.on_tick(self, ctx)
+        if dirty:
+            ctx.watch(self.watched())
+        behind = OPPOSITE[self.ofwd]
+        direct(ctx, behind, self._old_order() if self._g_back() else None, dirty)
+
+
+class TempChild(LChild1):
+    """The PULLER's temporary L-child: the new row 1's L-child-1 (it gives the corner's
+    orders), and the old frame's path module of ``G``: a module arriving behind it (``back``)
+    is pulled in once the corner is empty; the pull takes it into the corner, where it is a
+    free module with the path order, and the module pulled takes its place."""
+
+    __slots__ = ("back", "moving", "ahead")
+    name = "lchild1"  # a (temporary) L-child-1
+    child = o.LCHILD_TEMP
+
+    def __init__(self, status: int, fwd: int, side: int, up: int, rev: int, back: int) -> None:
+        LChild1.__init__(self, status, fwd, side, up, rev)
+        self.back = back
+        self.moving = False
+        self.ahead = -1  # the module ahead: held by an L-group (1), free (0), not asked (-1)
+
+    def _free_ahead(self, ctx) -> bool:
+        """Might the module ahead hang on this one alone (a free module on its way to the new
+        front's L-main place)?  Then this one stays until it has gone on or been made an
+        L-group module (supported by its L-main)."""
+        fwd = self.fwd
+        if not ctx.touching(fwd):
+            self.ahead = -1
+            return False
+        if ctx.contact_changed(fwd):
+            self.ahead = -1
+        if self.ahead != 1:
+            if not ctx.asking(fwd, o.JUNCTION):
+                ctx.ask(fwd, o.JUNCTION, (J_AHEAD,))
+            ctx.stay_awake()
+            return True
+        return False
+
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.INIT_LCHILD and face == self.to_main():
+            status, fwd, side, up, rev = body[1:6]
+            if len(body) > 6:
+                self.back = body[6]
+            if status != self.status or fwd != self.fwd or rev != self.rev:
+                self.status, self.fwd, self.side, self.up, self.rev = status, fwd, side, up, rev
+                self.dirty = True
+                self.path_orders(ctx, True)
+                ctx.stay_awake()
+            return self.acknowledge(ctx)
+        if kind == o.BACK_CLEAR:
+            return (0 if ctx.touching(OPPOSITE[body[0]]) else 1,)
+        return LChild1.on_question(self, ctx, face, kind, body)
+
+    def on_tick(self, ctx):
+        back, path = self.back, self.side
+        ahead = self._free_ahead(ctx)
+        if not self.moving and ctx.touching(back) and not ctx.touching(path) and not ahead:
+            # Into the corner: is the module behind holding on to one behind it?
+            if not ctx.asking(back, o.BACK_CLEAR):
+                ctx.ask(back, o.BACK_CLEAR, (OPPOSITE[back],))
+        LChild1.on_tick(self, ctx)
+        ctx.watch(self.watched() | 1 << back, 1 << path)
+
+    def on_reply(self, ctx, face, kind, body):
+        if kind == o.JUNCTION and face == self.fwd:
+            self.ahead = body[0] if body else 0
+            ctx.stay_awake()
+            return
+        if kind != o.BACK_CLEAR or face != self.back:
+            LChild1.on_reply(self, ctx, face, kind, body)
+            return
+        path = self.side
+        if self.moving or ctx.requested or ctx.touching(path) or not ctx.touching(face):
+            ctx.stay_awake()
+            return
+        if ctx.touching(self.fwd) and self.ahead != 1:
+            ctx.stay_awake()
+            return
+        # Nobody behind it: pull it in (it takes this place).  Somebody: slide on alone, and
+        # the module behind comes forward pulling its own follower (a backend's path module).
+        how = PULL if body[0] == 1 else SLIDE
+        if ctx.why_not(path, how) is None:
+            ctx.move(path, how)
+            self.moving = True
+        ctx.stay_awake()
+
+    def on_moved(self, ctx, how):
+        self.moving = False
+        if how == MOVED:
+            # In the corner now: a free module with the corner's order.
+            code = path_code(self.status)
+            free = Free(code, self.fwd, self.side, self.up, 0, self.rev)
+            ctx.become(free)
+            ctx.watch(free.watched())
+        elif how == PUSHED or how == PULLED:
+            LChild1.on_moved(self, ctx, how)
+        else:
+            ctx.stay_awake()
+
+
+class Pusher(Role):
+    """The PUSHER's temporary child: pushes the corner's module out along ``fwd`` when it asks
+    (PUSH-ME) and slides back; takes the new row 0's path orders once they come."""
+
+    __slots__ = ("fwd", "side", "up", "rev", "turn", "away", "moving")
+    name = "lchild1"  # the PUSHER's temporary L-child (at L-child-1's place)
+
+    def __init__(self, fwd: int, side: int, up: int, rev: int, turn: int) -> None:
+        self.fwd, self.side, self.up, self.rev, self.turn = fwd, side, up, rev, turn
+        self.away = False
+        self.moving = False
+
+    def on_start(self, ctx) -> None:
+        ctx.stay_awake()
+
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.PUSH_REQUEST:
+            if self.away or self.moving or face != self.fwd or ctx.requested:
+                return None
+            if not ctx.can_move(face, PUSH):
+                return None
+            ctx.move(face, PUSH)
+            self.moving = True
+            return ()
+        if kind == o.MOVE_DIRECTION:
+            if self.moving:
+                return None
+            if self.away and body[0] != o.FORWARD:
+                return None  # in the corner just after a push: back first
+            # At home: the new row 0's path orders.  In the corner, FORWARD: the new row 1 is
+            # a middle L-group (its front is built), nobody is pushed out any more: it flows on.
+            if body[1] == self.fwd and face == OPPOSITE[self.side]:
+                free = Free(*body)
+                ctx.become(free)
+                ctx.watch(free.watched())
+            return ()
+        if kind == o.BACK_CLEAR:
+            if self.away or self.moving:
+                return None
+            return (0 if ctx.touching(OPPOSITE[body[0]]) else 1,)
+        if kind == o.DIS_READY:
+            return (body[0],)
+        return None
+
+    def on_moved(self, ctx, how):
+        self.moving = False
+        if how == MOVED:
+            self.away = not self.away
+        elif how == PUSHED or how == PULLED:
+            ctx.become(Free(rev=self.rev))
+            return
+        ctx.stay_awake()
+
+    def on_tick(self, ctx):
+        if self.away and not self.moving and not ctx.requested:
+            # (Not before the module pushed out has gone on: it hangs on this one alone.)
+            if ctx.touching(self.fwd):
+                ctx.stay_awake()
+                return
+            back = OPPOSITE[self.fwd]
+            why = ctx.why_not(back)
+            if why is None:
+                ctx.move(back)
+                self.moving = True
+            ctx.stay_awake()
+
+
+__all__ = [
+    "Headless",
+    "JunctionG",
+    "Puller",
+    "Pusher",
+    "TempChild",
+    "child_question",
+    "deciding_reply",
+    "headless_question",
+    "hold",
+    "may_turn",
+    "start",
+    "turned",
+]
