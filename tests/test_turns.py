@@ -11,24 +11,38 @@ from __future__ import annotations
 import asyncio
 
 import pytest
+from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
-from robomotion_actors.physics.lattice import NX, NY, PX, PY, PZ, unpack
-from robomotion_actors.roles import LChild, LMain, turn
+from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ, unpack
+from robomotion_actors.roles import Free, LChild, LMain, turn
 from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.builders import box
 from robomotion_actors.runs.scenario import Scenario, ScenarioError
 from robomotion_actors.transport import Faults
 
+NONE, DROP = {}, {"drop": 0.3}
+EVERY = {"drop": 0.3, "duplicate": 0.1, "delay_max": 3, "skip_turn": 0.2, "move_delay_max": 3}
 MODELS = [
-    ("serial", 0.0),
-    ("serial", 0.3),
-    ("synchronous", 0.0),
-    ("synchronous", 0.3),
-    ("asynchronous", 0.0),
-    ("asynchronous", 0.3),
+    ("serial", NONE),
+    ("serial", DROP),
+    ("serial", EVERY),
+    ("synchronous", NONE),
+    ("synchronous", DROP),
+    ("asynchronous", NONE),
+    ("asynchronous", DROP),
+    ("asynchronous", {"drop": 0.3, "controller_drop": 0.5}),
 ]
-IDS = [f"{m}-drop-{d}" for m, d in MODELS]
+IDS = [
+    "serial",
+    "serial-drop-0.3",
+    "serial-every-fault",
+    "synchronous",
+    "synchronous-drop-0.3",
+    "asynchronous",
+    "asynchronous-drop-0.3",
+    "asynchronous-drop-0.3-controller-drop-0.5",
+]
 
 
 def test_left_and_right_are_seen_facing_forward_with_up_up():
@@ -38,12 +52,94 @@ def test_left_and_right_are_seen_facing_forward_with_up_up():
     assert turn.turned(NX, PZ, o.LEFT) == NY
 
 
-def l_route(model: str, drop: float, tmp_path):
+# -- the junction's roles, one at a time ---------------------------------------------------------
+
+
+def test_a_true_frontend_asked_to_stop_by_a_turning_alt_frontend_holds_its_path_module():
+    """STOP-BEING-FRONTEND with a turn in its body: the L-main becomes a middle L-group whose
+    L-child-1 is told TURN-HOLD (never MIDDLE: its path module would push the next one out), and
+    BECOME-HEADLESS is answered only once the L-child-1 answered."""
+    main = LMain(PX, PY, PZ, o.TRUE_FRONT, o.initial_flags(0), initialized=True)
+    ctx = FakeContext(touching=(PX, PY, PZ))
+    assert main.on_question(ctx, PX, o.STOP_BEING_FRONTEND, (1, o.LEFT, 0)) == ()
+    assert main.status == o.MIDDLE and main.phase == turn.J_HOLD
+    inits = {face: body[1] for face, kind, body in ctx.asked if kind == o.INIT_LCHILD}
+    assert inits == {PZ: o.TURN_HOLD, PY: o.MIDDLE}
+    assert main.on_question(ctx, PX, o.BECOME_HEADLESS, (1, o.LEFT, 0)) is None
+    main.on_reply(ctx, PZ, o.INIT_LCHILD, ())
+    main.on_reply(ctx, PY, o.INIT_LCHILD, ())
+    assert main.on_question(ctx, PX, o.BECOME_HEADLESS, (1, o.LEFT, 0)) == (1,)
+    # without the turn in the body, the old way: a middle L-group, and no hold
+    plain = LMain(PX, PY, PZ, o.TRUE_FRONT, o.initial_flags(0), initialized=True)
+    assert plain.on_question(FakeContext(), PX, o.STOP_BEING_FRONTEND, (0,)) == ()
+    assert plain.phase == 0
+    assert plain.on_question(FakeContext(), PX, o.BECOME_HEADLESS, (1, o.LEFT, 0)) == (0,)
+
+
+def test_a_free_module_on_its_way_out_answers_hold_only_once_its_move_is_over():
+    """HOLD is answered by a module that stays where it is: one whose push is under way is not
+    the one that will stay in the path space."""
+    free = Free(o.FORWARD, PX, PY, PZ)
+    free.moving = True
+    hold = o.order(o.HOLD, PX, PY, PZ)
+    assert free.on_question(FakeContext(), NY, o.MOVE_DIRECTION, hold) is None
+    free.moving = False
+    assert free.on_question(FakeContext(), NY, o.MOVE_DIRECTION, hold) == ()
+    assert free.order == o.HOLD
+    assert free.on_question(FakeContext(touching=(PX,)), NX, o.PUSH_REQUEST, ()) is None
+
+
+@pytest.mark.parametrize(
+    ("order", "clear", "how"),
+    [
+        (o.FORWARD, 0, "pull"),  # the old flow: pulled in, it takes the place
+        (o.WAIT_PULL, 1, "slide"),  # the backend's path module: it waits for a follower
+        (o.FORWARD_PULL, 0, "slide"),  # somebody behind it: it would be cut off
+        (o.FORWARD_PULL, 1, "pull"),
+        (o.NONE, 1, None),  # no order yet: asked again
+    ],
+)
+def test_the_temporary_child_pulls_only_a_module_nobody_hangs_on(order, clear, how):
+    """The temporary child asks the module behind it (JUNCTION) for its order and whether
+    anybody is behind it, and pulls it into the corner, slides on alone, or waits."""
+    child = turn.TempChild(o.TRUE_FRONT, PY, PX, PZ, 0, NX)
+    ctx = FakeContext(touching=(NX, NZ))
+    child.on_tick(ctx)
+    assert (NX, o.JUNCTION, (turn.J_PULL, PX)) in ctx.asked
+    free = Free(order, PX, PY, PZ)
+    answer = free.on_question(FakeContext(touching=() if clear else (NX,)), PX, o.JUNCTION,
+                              (turn.J_PULL, PX))  # fmt: skip
+    assert answer == (0, order, clear)
+    child.on_reply(ctx, NX, o.JUNCTION, answer)
+    assert ctx.moves == ([] if how is None else [(PX, how)])
+
+
+def test_neither_temporary_child_moves_while_a_free_module_hangs_on_it_ahead():
+    """A module pushed out hangs on the PUSHER's child until it has gone on; one ahead of the
+    PULLER's child holds it until it is an L-group module (answers JUNCTION with 1)."""
+    pusher = turn.Pusher(PY, PX, PZ, 0, 1)
+    pusher.away = True
+    ctx = FakeContext(touching=(PY,))
+    pusher.on_tick(ctx)
+    assert ctx.moves == []
+    pusher.on_tick(ctx := FakeContext())
+    assert ctx.moves == [(NY, "slide")]
+    child = turn.TempChild(o.TRUE_FRONT, PY, PX, PZ, 0, NX)
+    ctx = FakeContext(touching=(NX, PY, NZ))
+    child.on_tick(ctx)
+    assert (PY, o.JUNCTION, (turn.J_AHEAD,)) in ctx.asked
+    assert not any(k == o.JUNCTION and f == NX for f, k, _ in ctx.asked)
+    child.on_reply(ctx, PY, o.JUNCTION, (1,))  # an L-child: held by its L-main
+    child.on_tick(ctx)
+    assert any(k == o.JUNCTION and f == NX for f, k, _ in ctx.asked)
+
+
+def l_route(model: str, faults: dict, tmp_path):
     s = Scenario.from_dict(
         {
             "world": {"shape": "box", "sides": [8, 2, 2]},
             "run": {"model": model, "seed": 1, "max_steps": 1500},
-            "faults": {"drop": drop},
+            "faults": faults,
             "route": [{"direction": "+x", "length": 3}, {"direction": "+y", "length": 4}],
             "control": [{"request": "turn-left", "at_distance": 2}],
         }
@@ -53,20 +149,48 @@ def l_route(model: str, drop: float, tmp_path):
     return sim, asyncio.run(sim.run()), verify_trace(trace)
 
 
-@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+@pytest.mark.parametrize(("model", "faults"), MODELS, ids=IDS)
 def test_a_robot_one_tunnel_wide_turns_left_and_reaches_the_end_of_an_l_shaped_route(
-    model, drop, tmp_path
+    model, faults, tmp_path
 ):
     """A route of 3 units along +x, then 4 along +y, with turn-left requested after 2 units: the
     request is acknowledged, both legs are done (the centre of mass came 4 units along +y after
     the turn), with no violation, no deadlock, and the trace passes verify."""
-    sim, outcome, summary = l_route(model, drop, tmp_path)
+    sim, outcome, summary = l_route(model, faults, tmp_path)
     m = outcome.metrics
     assert outcome.violations == [] and not m["deadlock"]
     assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
     [record] = m["control"]
     assert record["request"] == "turn-left" and record["acknowledged"] is not None
     assert summary["ok"] and summary["metrics_mismatch"] == [], summary
+
+
+@pytest.mark.parametrize("model", ["serial", "asynchronous"])
+def test_the_turn_lands_cleanly_wherever_the_front_is_when_the_request_comes(model):
+    """Seeds 1 to 3, requests at steps 5, 27 and 49 (the front in other phases of its assembly,
+    the old section's backend at other slices), drop 0.3: every run acknowledged, no violation,
+    no deadlock, and the centre of mass at least 8 units along +y after 500 steps.  (Among
+    these, serial seed 3 at 49 once cut a module off: the temporary child pulled the backend's
+    path module while a module was stepping in behind it.)"""
+    from robomotion_actors.runs.sim import Simulation
+
+    for seed in (1, 2, 3):
+        for at in (5, 27, 49):
+            sim = Simulation(
+                box(8, 2, 2),
+                model=model,
+                seed=seed,
+                goal=None,
+                max_steps=500,
+                faults=Faults(drop=0.3),
+                control=[("turn-left", at, None)],
+            )
+            outcome = asyncio.run(sim.run())
+            world = sim.runtime.world
+            y = sum(unpack(world.pos[i])[1] for i in range(world.n)) / world.n
+            assert outcome.violations == [] and not outcome.metrics["deadlock"], (seed, at)
+            assert outcome.metrics["control"][0]["acknowledged"] is not None, (seed, at)
+            assert y >= 8, (seed, at, y)
 
 
 def test_after_the_turn_the_old_section_is_gone_and_the_robot_travels_along_plus_y():

@@ -100,7 +100,10 @@ class Free(Role):
         if kind == o.REVERSE_DIRECTION:
             return ()  # not an L-main: nothing to reverse
         if kind == o.JUNCTION:
-            return (0,)  # a turn junction asks: held by no L-group (roles/turn.py)
+            # A turn junction asks (roles/turn.py): held by no L-group; its order; and, along
+            # the face given, whether nobody is behind it.
+            behind = body[1] if len(body) > 1 else 0
+            return (0, self.order, 0 if ctx.touching(OPPOSITE[behind]) else 1)
         return None
 
     def on_moved(self, ctx, how):

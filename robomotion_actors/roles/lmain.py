@@ -23,6 +23,10 @@ The L-main owns its L-group's status and decisions:
   from an L-group behind it that has none), and the request goes on to the
   L-mains ahead and behind through the question-reply layer.  The next count is
   accepted only once both have answered (or nobody is there);
+* CHANGE-DIRECTION (paper, 3.6 and 7.3; built for a left turn of a robot one tunnel wide): a
+  frontend keeps the turn pending, hands it on in INIT-LMAIN, and takes it at the next front
+  hand-over; the count of turns acted on is inherited by every L-main made after them.  The
+  junction's roles and the protocol are in ``roles/turn.py``;
 * it re-initialises both L-children (INIT-LCHILD) whenever its status changes.
 
 Questions between L-groups carry the count of reversals of the asker, and are

@@ -6,15 +6,17 @@ Old frame ``(ofwd, oside, up)``, new frame ``(nfwd, nside, up)`` with ``nfwd = o
 ``nside = ofwd``.  With the true-frontend ``Y`` at slice ``X+2`` and the L-group ``R0`` behind it
 at ``X+1`` (docs/turns.md's table):
 
-1. The controller's CHANGE-DIRECTION reaches ``Y`` (only a true-frontend L-main acts on it; the
-   others ignore it, and every L-main that acted on it, or was made after, acknowledges it).
-   ``Y`` asks the L-main behind, ``R0``, to BECOME-HEADLESS (question-reply): ``R0`` makes its
-   L-child-1 give its path module the order HOLD, answered only by a module not on its way
-   out, so no module is pushed out of ``Y``'s path space any more.
-2. ``Y`` then checks, in the order the last module pushed out would go, that nothing stands
-   ahead: ahead of its path module (asked through its L-child-1), of its L-child-1, of its
-   L-child-2, and of itself.  Any of them occupied: the turn is called off (``R0`` lets its
-   path module go again) and waits for the controller's next broadcast.
+1. The controller's CHANGE-DIRECTION reaches the frontend L-mains (the others ignore it; every
+   L-main that acted on it, or was made after, acknowledges it): a true- or alt-frontend takes
+   it as *pending* (handed on in INIT-LMAIN), and the turn is taken at the next front
+   hand-over.  Deciding at once does not work: a module is almost always already pushed out
+   ahead of the true-frontend while the hold below is being set up.
+2. The alt-frontend ``Y`` with the turn pending, complete, asks STOP-BEING-FRONTEND with the
+   turn in its body; the true-frontend ``R0`` behind it becomes a middle L-group whose L-child-1
+   gives its path module HOLD instead of FORWARD (:func:`hold`; answered only by a module not on
+   its way out), so nobody is ever pushed out of ``Y``'s path space, which holds at most one
+   module that cannot go AHEAD (both ways taken) or none.  ``Y``, now the true-frontend, asks
+   ``R0`` to BECOME-HEADLESS (question-reply), answered once the hold is in place.
 3. ``Y`` asks ``R0`` to COMMIT: ``R0`` becomes :class:`JunctionG` (still the old frame's L-main
    of the slice ``G``), which makes its L-child-2 the new row 1's L-main, the **PULLER**
    (:class:`Puller`); ``Y`` makes its L-child-1 the **PUSHER**'s temporary child
@@ -23,7 +25,9 @@ at ``X+1`` (docs/turns.md's table):
    The PULLER makes ``G``'s held path module its temporary L-child (:class:`TempChild`).
 4. The flow: the temporary child pulls each module arriving behind it (``G``'s path space) into
    the corner (the new row 1's path space) once the corner is empty, and the pulled module
-   takes its place (the PULLER re-initialises whoever stands there); a module in the corner
+   takes its place (the PULLER re-initialises whoever stands there); the path module of the old
+   section's backend (WAIT-PULL), or one with a module behind it, is not pulled (that one would
+   be cut off): the temporary child slides in alone and it comes by itself; a module in the corner
    with PUSH-ME is pushed out along ``nfwd`` by the PUSHER's temporary child, which slides back;
    the new section's front is then assembled as any front.
 5. The old section comes apart as ever; its last L-group hands its backend status to ``G``
@@ -47,12 +51,13 @@ from .lchild import LChild1, LChild2, direct
 from .lmain import B_CLEAR, B_WAIT, V_ACK, LMain
 
 # JUNCTION question tags (the first int of the body).
-J_RELEASE = 2  # the turn is called off: let the path module go
+J_RELEASE = 2  # the turn is called off (R0 is no longer held): let the path module go
 J_COMMIT = 3  # to R0: become the junction's G
 J_ROW1 = 4  # to R0's L-child-2: become the PULLER (new row 1's L-main)
 J_PUSHER = 5  # to Y's L-child-1: become the PUSHER's temporary child
 J_SHARED = 6  # to Y's L-child-2: become the shared L-child (new row 1's L-child-2)
 J_AHEAD = 7  # held in place by an L-group? (an L-group module: 1; a free module: 0)
+J_PULL = 8  # to a free module: (0, its order, 1 if nothing is behind it along the face given)
 
 # L-main phases of a turn.
 J_HOLD = 9  # R0: its path module holds (asked to become headless)
@@ -371,9 +376,9 @@ class TempChild(LChild1):
         back, path = self.back, self.side
         ahead = self._free_ahead(ctx)
         if not self.moving and ctx.touching(back) and not ctx.touching(path) and not ahead:
-            # Into the corner: is the module behind holding on to one behind it?
-            if not ctx.asking(back, o.BACK_CLEAR):
-                ctx.ask(back, o.BACK_CLEAR, (OPPOSITE[back],))
+            # Into the corner: may the module behind be pulled along?
+            if not ctx.asking(back, o.JUNCTION):
+                ctx.ask(back, o.JUNCTION, (J_PULL, OPPOSITE[back]))
         LChild1.on_tick(self, ctx)
         ctx.watch(self.watched() | 1 << back, 1 << path)
 
@@ -382,7 +387,7 @@ class TempChild(LChild1):
             self.ahead = body[0] if body else 0
             ctx.stay_awake()
             return
-        if kind != o.BACK_CLEAR or face != self.back:
+        if kind != o.JUNCTION or face != self.back:
             LChild1.on_reply(self, ctx, face, kind, body)
             return
         path = self.side
@@ -392,9 +397,20 @@ class TempChild(LChild1):
         if ctx.touching(self.fwd) and self.ahead != 1:
             ctx.stay_awake()
             return
-        # Nobody behind it: pull it in (it takes this place).  Somebody: slide on alone, and
-        # the module behind comes forward pulling its own follower (a backend's path module).
-        how = PULL if body[0] == 1 else SLIDE
+        # A module of the old section's flow (FORWARD): pull it in, it takes this place.  The
+        # path module of the old section's backend (WAIT-PULL): slide on alone, it comes in by
+        # itself pulling its follower.  Any other (the backend's modules once it is clear): pull
+        # it only if nobody is behind it (it would be cut off), else slide on alone.
+        order = body[1] if len(body) > 2 else o.NONE
+        if order == o.NONE:
+            ctx.stay_awake()  # no order yet: ask again
+            return
+        if order == o.FORWARD:
+            how = PULL
+        elif order == o.WAIT_PULL:
+            how = SLIDE
+        else:
+            how = PULL if body[2] == 1 else SLIDE
         if ctx.why_not(path, how) is None:
             ctx.move(path, how)
             self.moving = True

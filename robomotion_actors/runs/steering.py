@@ -22,6 +22,20 @@ three reproducible models; a run passes with no violation, no deadlock, a front 
 1 and, over its last 60 steps, at least half a unit travelled the way the last request says.
 
     python -m robomotion_actors.runs.steering --sweep --sides 4,6 --seeds 3
+
+For one left turn (CHANGE-DIRECTION) requested at step ``at`` of a box ``length x 2 x 2`` (the
+robot turns are built for so far; ``--turn``):
+
+- ``acknowledged``: steps from the request until the junction was committed (its L-main's
+  acknowledgement reached the controller);
+- ``old_section_gone``: steps until no module is left behind the junction (the smallest ``x``
+  of the modules reached its final value: the old section was taken apart through it);
+- ``full_effect``: what the turn costs, in steps, against one that took effect at once at the
+  forward speed ``v`` measured before the request: ``(T - at) - (y(T) - y(at)) / v`` at the last
+  step ``T`` (``y``: the mean ``y``).  The robot moving along ``+y`` at full speed from step
+  ``at + full_effect`` on would be where it is at ``T``.
+
+    python -m robomotion_actors.runs.steering --turn --length 8 --seeds 5
 """
 
 from __future__ import annotations
@@ -31,7 +45,9 @@ import asyncio
 import json
 from typing import Any
 
+from ..physics.lattice import unpack
 from ..transport import Faults
+from .builders import box as box_layout
 from .builders import cube
 from .sim import Simulation
 
@@ -97,6 +113,64 @@ def reversal_effect(
     }
 
 
+def turn_effect(
+    length: int = 8,
+    *,
+    model: str = "serial",
+    seed: int = 1,
+    drop: float = 0.0,
+    at: int = 60,
+    after: int = 300,
+    controller_drop: float = 0.0,
+) -> dict[str, Any]:
+    """The figures of one left turn at step ``at`` of a box ``length x 2 x 2``."""
+    means: list[tuple[float, float]] = []  # the centre of mass after each step
+    lowest: list[int] = []  # the smallest x of a module after each step
+    holder: list[Simulation] = []
+
+    def progress(t: int, distance: float) -> None:
+        world = holder[0].runtime.world
+        cells = [unpack(world.pos[i]) for i in range(world.n)]
+        means.append((sum(c[0] for c in cells) / world.n, sum(c[1] for c in cells) / world.n))
+        lowest.append(min(c[0] for c in cells))
+
+    sim = Simulation(
+        box_layout(length, 2, 2),
+        model=model,
+        seed=seed,
+        goal=None,
+        max_steps=at + after,
+        faults=Faults(drop=drop, controller_drop=controller_drop),
+        control=[("turn-left", at, None)],
+        progress=progress,
+    )
+    holder.append(sim)
+    outcome = asyncio.run(sim.run())
+    m = outcome.metrics
+    [record] = m["control"]
+    start = at // 4
+    speed = (means[at - 1][0] - means[start - 1][0]) / (at - start)  # along x, before
+    end = len(means)  # the last step
+    gone = next(t for t in range(1, end + 1) if lowest[t - 1] >= lowest[-1])
+    full = (end - at) - (means[-1][1] - means[at - 1][1]) / speed
+    tail = min(100, end - at)
+    return {
+        "length": length,
+        "model": model,
+        "seed": seed,
+        "drop": drop,
+        "controller_drop": controller_drop,
+        "requested_at": at,
+        "forward_speed": round(speed, 4),
+        "speed_after": round((means[-1][1] - means[-1 - tail][1]) / tail, 4),
+        "acknowledged": record["acknowledged"] - at if record["acknowledged"] else None,
+        "old_section_gone": gone - at,
+        "full_effect": round(full, 1),
+        "violations": m["violations"],
+        "deadlock": m["deadlock"],
+    }
+
+
 EVERY_FAULT = Faults(drop=0.3, duplicate=0.1, delay_max=3, skip_turn=0.2, move_delay_max=3)
 SWEEP_FAULTS = {
     "none": (Faults(), 1.0),
@@ -149,7 +223,21 @@ def main() -> None:
     p.add_argument("--sweep", action="store_true", help="the robustness sweep instead")
     p.add_argument("--sides", default="4,6", help="sweep: sides, comma-separated")
     p.add_argument("--first-seed", type=int, default=1, help="sweep: seeds first .. --seeds")
+    p.add_argument("--turn", action="store_true", help="a left turn of a box LENGTH x 2 x 2")
+    p.add_argument("--length", type=int, default=8, help="turn: the box's length")
     args = p.parse_args()
+    if args.turn:
+        for seed in range(1, args.seeds + 1):
+            figures = turn_effect(
+                args.length,
+                model=args.model,
+                seed=seed,
+                drop=args.drop,
+                at=args.at,
+                controller_drop=args.controller_drop,
+            )
+            print(json.dumps(figures))
+        return
     if args.sweep:
         runs = failed = 0
         for side in (int(v) for v in args.sides.split(",")):
