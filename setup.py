@@ -31,13 +31,6 @@ COMPILED = [
     "robomotion_actors.physics.rules",
     "robomotion_actors.physics.world",
     "robomotion_actors.physics.authority",
-    # Role logic, compiled as plain Python classes (no .pxd: a role's attributes stay
-    # its own ``__slots__``, so roles can change without touching declarations).
-    "robomotion_actors.roles.orders",
-    "robomotion_actors.roles.free",
-    "robomotion_actors.roles.lchild",
-    "robomotion_actors.roles.lmain",
-    "robomotion_actors.roles.waterflow",
     # The invariant monitors (plain Python classes, no .pxd; same code, compiled).
     "robomotion_actors.checks.monitors.conservation",
     "robomotion_actors.checks.monitors.connectivity",

@@ -20,7 +20,8 @@ cdef class Authority:
     cpdef begin_step(self, long long t)
     cpdef end_step(self, long long t)
     cpdef set take_changed(self)
-    @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t)
+    @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t, busy=dict,
+                   reserved=dict)
     cpdef check(self, Py_ssize_t mid, int face, kind=*, b=*)
     @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t)
     cpdef request(self, Py_ssize_t mid, int face, kind=*, b=*, long long duration=*,

@@ -103,7 +103,8 @@ class Authority:
         """Why module ``mid`` could not make this move now, or ``None`` if it could."""
         if self._last[mid] == self.step:
             return ALREADY_MOVED
-        if mid in self._busy:
+        busy, reserved = self._busy, self._reserved  # (both empty unless moves are slow)
+        if busy and mid in busy:
             return BUSY
         if kind == CONVEX and not self.convex:
             return rules.CONVEX_DISABLED
@@ -114,17 +115,17 @@ class Authority:
         step = DELTA[face]
         if kind == CONVEX:
             target = c + step + DELTA[b]  # type: ignore[index]
-            return RESERVED if target in self._reserved else None
+            return RESERVED if reserved and target in reserved else None
         if kind == PUSH:
             partner = self.occ[c + step]
-            if self._last[partner] == self.step or partner in self._busy:
+            if self._last[partner] == self.step or (busy and partner in busy):
                 return PARTNER_BUSY
-            return RESERVED if c + 2 * step in self._reserved else None
-        if c + step in self._reserved:
+            return RESERVED if reserved and c + 2 * step in reserved else None
+        if reserved and c + step in reserved:
             return RESERVED
         if kind == PULL:
             partner = self.occ[c - step]
-            if self._last[partner] == self.step or partner in self._busy:
+            if self._last[partner] == self.step or (busy and partner in busy):
                 return PARTNER_BUSY
         return None
 
