@@ -1,7 +1,7 @@
 """``robomotion control``: send the external controller's requests live (SPEC 6, 10).
 
     robomotion control reverse [SCENARIO] --after 1.5 [--every 2.0 --times 2]
-    robomotion control turn left [SCENARIO] --after 1.0   (a robot one tunnel wide; right: not yet)
+    robomotion control turn left|right [SCENARIO] --after 1.0   (a robot one tunnel wide)
 
 For now the controller is in-process: the scenario is run in the wall-clock model and, beside
 it on the same asyncio loop, a task calls ``Controller.request`` after ``--after`` seconds of
@@ -68,11 +68,9 @@ def turn(
     max_steps: MAX_STEPS = None,
     json_out: JSON_OUT = False,
 ) -> None:
-    """CHANGE-DIRECTION, live: the robot (one tunnel wide) turns left; right is not built."""
+    """CHANGE-DIRECTION, live: the robot (one tunnel wide) turns left or right."""
     if side not in ("left", "right"):
         fail(f"turn {side}: choose left or right")
-    if side == "right":
-        fail("turn right: not implemented yet (turn left is, for a robot one tunnel wide)")
     _live(f"turn-{side}", scenario, after, 1.0, 1, seconds_per_step, max_steps, json_out)
 
 

@@ -38,8 +38,8 @@ def test_a_live_reversal_is_sent_acknowledged_and_turns_the_robot_back():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["turn", "right"], "not implemented yet"),
         (["turn", "left"], "one tunnel wide"),  # the default scenario: a cube of side 6
+        (["turn", "right"], "one tunnel wide"),
         (["turn", "up"], "choose left or right"),
         (["reverse", "--times", "0"], "--times must be at least 1"),
         (["reverse", "--every", "0"], "--every > 0"),

@@ -259,17 +259,16 @@ def test_a_reversal_reaching_a_fraction_of_the_modules_still_reaches_every_l_gro
 
 
 def test_the_controller_refuses_what_it_cannot_send(simulate):
-    """An unknown request, a right turn (not implemented yet), or a turn of a robot more than
-    one tunnel wide (not built yet) is a clear error."""
+    """An unknown request, or a turn of a robot more than one tunnel wide (not built yet), is
+    a clear error."""
     from robomotion_actors.runs.sim import Simulation
 
     sim = Simulation(cube(4))
     with pytest.raises(ControlError, match="unknown request"):
         sim.controller.request("jump")
-    with pytest.raises(ControlError, match="not implemented"):
-        sim.controller.request("turn-right")
-    with pytest.raises(ControlError, match="one tunnel wide"):
-        sim.controller.request("turn-left")
+    for turn in ("turn-left", "turn-right"):
+        with pytest.raises(ControlError, match="one tunnel wide"):
+            sim.controller.request(turn)
     assert sim.controller.idle
 
 
@@ -298,7 +297,6 @@ def test_a_scenario_schedules_requests_at_a_step_or_a_distance():
     [
         ({"request": "reverse"}, 'exactly one of "at"'),
         ({"request": "reverse", "at": 3, "at_distance": 1.0}, 'exactly one of "at"'),
-        ({"request": "turn-right", "at": 3}, "not implemented"),
         ({"request": "jump", "at": 3}, "must be one of"),
         ({"request": "reverse", "at": 0}, "must be an integer >= 1"),
         ({"request": "reverse", "at": 3, "when": 1}, "unknown key"),

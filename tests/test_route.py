@@ -115,13 +115,12 @@ def test_a_route_in_a_scenario_sets_the_goal_and_appears_in_the_header_only_when
     "data, message",
     [
         ({"run": {"goal": 3}, "route": [{"direction": "+x", "length": 2}]}, "not both"),
-        ({"route": [{"direction": "-y", "length": 2}]}, "needs a right turn"),
         ({"route": [{"direction": "+z", "length": 2}]}, "route[0].direction"),
         ({"route": [{"direction": "+x", "length": 0}]}, "route[0].length"),
         ({"route": [{"direction": "+x", "length": 1, "speed": 2}]}, "route[0].speed"),
         ({"route": [{"direction": "+x", "length": 1}] * 65}, "route"),
     ],
-    ids=["with-goal", "minus-y-leg", "z-leg", "zero-length", "unknown-key", "too-many-legs"],
+    ids=["with-goal", "z-leg", "zero-length", "unknown-key", "too-many-legs"],
 )
 def test_a_bad_route_is_named_in_one_line(data, message):
     """Each mistake is refused with the key it is about."""
@@ -223,15 +222,15 @@ def test_a_route_run_stopped_between_its_legs_resumes_to_the_same_trace(tmp_path
 
 
 def test_robomotion_run_shows_each_leg_and_refuses_a_bad_route_in_one_line(tmp_path):
-    """The summary has a row for each leg with the step it was done; a leg along -y (no right
-    turns yet) is one line naming the key, exit 2, no traceback."""
+    """The summary has a row for each leg with the step it was done; a leg along z is one line
+    naming the key, exit 2, no traceback."""
     runner = CliRunner()
     done = runner.invoke(app, ["run", str(CONFIGS / "there_and_back.toml")])
     assert done.exit_code == 0, done.output
     assert "leg 1: +x 3" in done.output and "leg 2: -x 3" in done.output
     assert done.output.count("done at step") == 2
     bad = tmp_path / "bad.toml"
-    bad.write_text('[[route]]\ndirection = "-y"\nlength = 2\n')
+    bad.write_text('[[route]]\ndirection = "+z"\nlength = 2\n')
     refused = runner.invoke(app, ["run", str(bad)])
     assert refused.exit_code == 2
     lines = refused.output.strip().splitlines()

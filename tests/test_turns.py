@@ -1,4 +1,4 @@
-"""CHANGE-DIRECTION, stage (a): a robot one tunnel wide (box a x 2 x 2) turns left
+"""CHANGE-DIRECTION, stage (a): a robot one tunnel wide (box a x 2 x 2) turns left and right
 (roles/turn.py, docs/turns.md).
 
 Whole runs in every execution model, with and without message loss: the junction forms through
@@ -9,6 +9,7 @@ is checked by the authority and the monitors, and the trace by ``robomotion trac
 from __future__ import annotations
 
 import asyncio
+import itertools
 
 import pytest
 from test_roles import FakeContext
@@ -134,14 +135,17 @@ def test_neither_temporary_child_moves_while_a_free_module_hangs_on_it_ahead():
     assert any(k == o.JUNCTION and f == NX for f, k, _ in ctx.asked)
 
 
-def l_route(model: str, faults: dict, tmp_path):
+TURNS = [("turn-left", "+y"), ("turn-right", "-y")]
+
+
+def l_route(model: str, faults: dict, tmp_path, request: str = "turn-left", leg: str = "+y"):
     s = Scenario.from_dict(
         {
             "world": {"shape": "box", "sides": [8, 2, 2]},
             "run": {"model": model, "seed": 1, "max_steps": 1500},
             "faults": faults,
-            "route": [{"direction": "+x", "length": 3}, {"direction": "+y", "length": 4}],
-            "control": [{"request": "turn-left", "at_distance": 2}],
+            "route": [{"direction": "+x", "length": 3}, {"direction": leg, "length": 4}],
+            "control": [{"request": request, "at_distance": 2}],
         }
     )
     trace = tmp_path / "turn.jsonl"
@@ -149,54 +153,62 @@ def l_route(model: str, faults: dict, tmp_path):
     return sim, asyncio.run(sim.run()), verify_trace(trace)
 
 
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
 @pytest.mark.parametrize(("model", "faults"), MODELS, ids=IDS)
-def test_a_robot_one_tunnel_wide_turns_left_and_reaches_the_end_of_an_l_shaped_route(
-    model, faults, tmp_path
+def test_a_robot_one_tunnel_wide_turns_and_reaches_the_end_of_an_l_shaped_route(
+    model, faults, kind, leg, tmp_path
 ):
-    """A route of 3 units along +x, then 4 along +y, with turn-left requested after 2 units: the
-    request is acknowledged, both legs are done (the centre of mass came 4 units along +y after
-    the turn), with no violation, no deadlock, and the trace passes verify."""
-    sim, outcome, summary = l_route(model, faults, tmp_path)
+    """A route of 3 units along +x, then 4 along +y (left) or -y (right), the turn requested
+    after 2 units: the request is acknowledged, both legs are done (the centre of mass came 4
+    units along the new axis after the turn), with no violation, no deadlock, and the trace
+    passes verify."""
+    sim, outcome, summary = l_route(model, faults, tmp_path, kind, leg)
     m = outcome.metrics
     assert outcome.violations == [] and not m["deadlock"]
     assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
     [record] = m["control"]
-    assert record["request"] == "turn-left" and record["acknowledged"] is not None
+    assert record["request"] == kind and record["acknowledged"] is not None
     assert summary["ok"] and summary["metrics_mismatch"] == [], summary
 
 
+@pytest.mark.parametrize(("kind", "sign"), [("turn-left", 1), ("turn-right", -1)])
 @pytest.mark.parametrize("model", ["serial", "asynchronous"])
-def test_the_turn_lands_cleanly_wherever_the_front_is_when_the_request_comes(model):
-    """Seeds 1 to 3, requests at steps 5, 27 and 49 (the front in other phases of its assembly,
-    the old section's backend at other slices), drop 0.3: every run acknowledged, no violation,
-    no deadlock, and the centre of mass at least 8 units along +y after 500 steps.  (Among
-    these, serial seed 3 at 49 once cut a module off: the temporary child pulled the backend's
-    path module while a module was stepping in behind it.)"""
+def test_the_turn_lands_cleanly_wherever_the_front_is_when_the_request_comes(model, kind, sign):
+    """Seeds 1, 3 and 5, requests at steps 5, 27 and 49 (the front in other phases of its
+    assembly, the old section's backend at other slices), without loss and with drop 0.3:
+    every run acknowledged, no violation,
+    no deadlock, and the centre of mass at least 8 units along the new axis after 500 steps.
+    (Among these, serial seed 3 at 49 with drop 0.3 once cut a module off turning left: the
+    temporary child pulled the backend's path module while a module was stepping in behind it;
+    and serial seed 5 at 5 without loss stopped turning right: a module that came into the
+    temporary child's place while the PULLER had something else to do was never made the
+    temporary child.)"""
     from robomotion_actors.runs.sim import Simulation
 
-    for seed in (1, 2, 3):
-        for at in (5, 27, 49):
-            sim = Simulation(
-                box(8, 2, 2),
-                model=model,
-                seed=seed,
-                goal=None,
-                max_steps=500,
-                faults=Faults(drop=0.3),
-                control=[("turn-left", at, None)],
-            )
-            outcome = asyncio.run(sim.run())
-            world = sim.runtime.world
-            y = sum(unpack(world.pos[i])[1] for i in range(world.n)) / world.n
-            assert outcome.violations == [] and not outcome.metrics["deadlock"], (seed, at)
-            assert outcome.metrics["control"][0]["acknowledged"] is not None, (seed, at)
-            assert y >= 8, (seed, at, y)
+    for seed, at, drop in itertools.product((1, 3, 5), (5, 27, 49), (0.0, 0.3)):
+        sim = Simulation(
+            box(8, 2, 2),
+            model=model,
+            seed=seed,
+            goal=None,
+            max_steps=500,
+            faults=Faults(drop=drop),
+            control=[(kind, at, None)],
+        )
+        outcome = asyncio.run(sim.run())
+        world = sim.runtime.world
+        y = sign * sum(unpack(world.pos[i])[1] for i in range(world.n)) / world.n
+        assert outcome.violations == [] and not outcome.metrics["deadlock"], (seed, at, drop)
+        assert outcome.metrics["control"][0]["acknowledged"] is not None, (seed, at, drop)
+        assert y >= 8, (seed, at, drop, y)
 
 
-def test_after_the_turn_the_old_section_is_gone_and_the_robot_travels_along_plus_y():
-    """Serial, turn-left at step 30, 400 steps: the centre of mass stops going along x and goes
-    along +y; every module is an ordinary L-group module or free, in the new frame (no junction
-    role left), and every L-main acknowledged the one turn."""
+@pytest.mark.parametrize(("kind", "new"), [("turn-left", PY), ("turn-right", NY)])
+def test_after_the_turn_the_old_section_is_gone_and_the_robot_travels_the_new_way(kind, new):
+    """Serial, the turn at step 30, 400 steps: the centre of mass stops going along x and goes
+    along +y (left) or -y (right); every module is an ordinary L-group module or free, in the new
+    frame (no junction role left), and every L-main acknowledged the one turn."""
+    sign = 1 if new == PY else -1
     sums: list[tuple[float, float]] = []
     holder = {}
 
@@ -212,7 +224,7 @@ def test_after_the_turn_the_old_section_is_gone_and_the_robot_travels_along_plus
         seed=1,
         goal=None,
         max_steps=400,
-        control=[("turn-left", 30, None)],
+        control=[(kind, 30, None)],
         progress=centre,
     )
     holder["sim"] = sim
@@ -220,10 +232,10 @@ def test_after_the_turn_the_old_section_is_gone_and_the_robot_travels_along_plus
     assert outcome.violations == [] and not outcome.metrics["deadlock"]
     (x0, _), (x1, y1), (x2, y2) = sums[0], sums[299], sums[399]
     assert x1 > x0 + 1 and abs(x2 - x1) < 0.05  # went along +x, then no more
-    assert y2 - y1 > 5  # along +y at about a unit every 10 steps
+    assert sign * (y2 - y1) > 5  # along the new axis at about a unit every 10 steps
     roles = [m.role for m in sim.runtime.modules]
     assert {type(r) for r in roles} <= {LMain, turn.LChild1, turn.LChild2, turn.Free}
-    assert all(r.fwd == PY for r in roles if isinstance(r, (LMain, LChild)))
+    assert all(r.fwd == new for r in roles if isinstance(r, (LMain, LChild)))
     assert all(r.turn == 1 for r in roles if isinstance(r, LMain))
 
 
@@ -257,13 +269,12 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
             },
             "the one request",
         ),
-        ({"control": [{"request": "turn-right", "at": 3}]}, "not implemented yet"),
     ],
-    ids=["cube", "two-stacked", "turn-and-reverse", "right"],
+    ids=["cube", "two-stacked", "turn-and-reverse"],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot one tunnel wide, one turn-left a run: anything else is a
-    one-line ScenarioError, not a run that never turns."""
+    """Turns are built for a robot one tunnel wide, one turn a run: anything else is a one-line
+    ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
     assert message in str(info.value) and "\n" not in str(info.value)

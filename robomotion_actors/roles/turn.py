@@ -1,10 +1,11 @@
 """CHANGE-DIRECTION: the roles of a turn junction (paper, sections 3.6 and 7.3; docs/turns.md).
 
 Built so far: a robot one tunnel wide (no L-group above, below or beside), turning toward its
-L-groups' ``side`` (facing ``+x`` with ``+z`` up and the L-children-2 at ``+y``: a left turn).
-Old frame ``(ofwd, oside, up)``, new frame ``(nfwd, nside, up)`` with ``nfwd = oside`` and
-``nside = ofwd``.  With the true-frontend ``Y`` at slice ``X+2`` and the L-group ``R0`` behind it
-at ``X+1`` (docs/turns.md's table):
+L-groups' ``side`` (facing ``+x`` with ``+z`` up and the L-children-2 at ``+y``: a left turn)
+or away from it (a right turn, at the end).  Old frame ``(ofwd, oside, up)``, new frame
+``(nfwd, nside, up)`` with ``nfwd = oside`` (left) or ``-oside`` (right) and ``nside = ofwd``.
+With the true-frontend ``Y`` at slice ``X+2`` and the L-group ``R0`` behind it at ``X+1``
+(docs/turns.md's table), a left turn:
 
 1. The controller's CHANGE-DIRECTION reaches the frontend L-mains (the others ignore it; every
    L-main that acted on it, or was made after, acknowledges it): a true- or alt-frontend takes
@@ -36,8 +37,15 @@ at ``X+1`` (docs/turns.md's table):
    spaces behind it clear, ``R0`` takes the new frame as the new row 0's L-main, a backend,
    and the junction is two ordinary L-groups of the new section.
 
-Not built yet (see docs/turns.md): turning away from ``side`` (a right turn with this layout),
-stacked and side-by-side tunnels, a REVERSE-DIRECTION during a turn.
+A right turn: the same eight cells, the new row 0 the new section's true-frontend.  ``R0`` is
+:class:`RightG`, the new row 0's L-main and, until the old section is gone, ``G``'s in the old
+frame (it takes the backend status from the old section's last L-group and makes ``G``'s checks
+itself); its L-child-1 is :class:`DualChild`, in both frames likewise; the PULLER's row is a
+middle L-group whose corner module (FORWARD) pushes the new row 0's path module out (there is no
+PUSHER's child); once ``G`` is clear, the PULLER's row is the new section's backend.
+
+Not built yet (see docs/turns.md): stacked and side-by-side tunnels, a REVERSE-DIRECTION during
+or after a turn, a second turn.
 """
 
 from __future__ import annotations
@@ -58,6 +66,12 @@ J_PUSHER = 5  # to Y's L-child-1: become the PUSHER's temporary child
 J_SHARED = 6  # to Y's L-child-2: become the shared L-child (new row 1's L-child-2)
 J_AHEAD = 7  # held in place by an L-group? (an L-group module: 1; a free module: 0)
 J_PULL = 8  # to a free module: (0, its order, 1 if nothing is behind it along the face given)
+J_FREE = 9  # right turn, to Y's L-child-1: become a free module (the new row 0's path module)
+J_DUAL = 10  # right turn, to R0's L-child-1: the new row 0's L-child-1 and G's L-child-1 at once
+J_GSTAT = 11  # right turn: G's status in the old frame (to its L-children)
+J_END = 12  # right turn: the old section is gone (to G's L-children)
+
+G_CHECK2, G_SELF, G_CHECK1, G_CLEAR = 1, 2, 3, 4  # right turn: G's checks in the old frame
 
 # L-main phases of a turn.
 J_HOLD = 9  # R0: its path module holds (asked to become headless)
@@ -98,7 +112,8 @@ def may_turn(m: LMain, turn: int) -> bool:
         return False
     if m.flags & o.NEIGHBOURS or (status == o.ALT_FRONT and m.phase == 2):  # F_REVERSED
         return False
-    return turned(m.fwd, m.up, turn) == m.side
+    nfwd = turned(m.fwd, m.up, turn)
+    return nfwd == m.side or nfwd == OPPOSITE[m.side]
 
 
 def hold(m: LMain, ctx) -> None:
@@ -150,7 +165,8 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
         nfwd = turned(m.fwd, m.up, turn)
         frame = (count, turn, m.rev, nfwd, m.fwd)
         ctx.become(Headless(m.fwd, m.side, m.up, m.rev, count))
-        ctx.ask(m.up, o.JUNCTION, (J_PUSHER, *frame))
+        if nfwd == m.side:  # left: the PUSHER's child pushes the corner's modules out
+            ctx.ask(m.up, o.JUNCTION, (J_PUSHER, *frame))
         ctx.ask(m.side, o.JUNCTION, (J_SHARED, *frame))
         ctx.to_controller(o.ACK_CHANGE_DIRECTION, (count,))
 
@@ -177,7 +193,10 @@ def headless_question(m: LMain, ctx, face: int, kind: int, body: tuple):
             return (0,)
         _, count, turn = body
         nfwd = turned(m.fwd, m.up, turn)
-        ctx.become(JunctionG(m, nfwd, count, turn))
+        if nfwd == m.side:
+            ctx.become(JunctionG(m, nfwd, count, turn))
+        else:
+            ctx.become(RightG(m, nfwd, count, turn))
         return (1,)
     return None
 
@@ -231,6 +250,9 @@ class Headless(Role):
 
     def on_question(self, ctx, face, kind, body):
         if kind == o.INIT_LCHILD and face == OPPOSITE[self.fwd] and body[2] != self.fwd:
+            if ctx.asking(self.up, o.JUNCTION) or ctx.asking(self.side, o.JUNCTION):
+                return None  # its L-children not yet told their junction roles (a new role
+                # would drop those questions)
             from .lchild import make_lchild
 
             ctx.become(make_lchild(body))
@@ -246,11 +268,21 @@ def child_question(c, ctx, face: int, body: tuple):
     tag = body[0]
     if tag == J_AHEAD:
         return (1,)
+    if tag == J_FREE and c.child == o.LCHILD1:
+        ctx.become(Free(rev=c.rev))
+        return ()
     if len(body) < 6:
         return None
     _, count, turn, rev, nfwd, nside = body
+    if (tag == J_SHARED and c.fwd == nfwd) or (tag == J_DUAL and isinstance(c, DualChild)):
+        return ()  # told again (the reply was lost): it has its junction role already
     if tag == J_ROW1 and c.child == o.LCHILD2 and face == c.to_main():
-        ctx.become(Puller(c.fwd, c.side, c.up, rev, count, nfwd, nside))
+        status = o.TRUE_FRONT if nfwd == c.side else o.MIDDLE  # left: the front; right: behind it
+        ctx.become(Puller(c.fwd, c.side, c.up, rev, count, nfwd, nside, status))
+        return ()
+    if tag == J_DUAL and c.child == o.LCHILD1 and face == c.to_main():
+        # (Its own frame may be the new one already: R0's INIT-LCHILD can come first.)
+        ctx.become(DualChild(o.TRUE_FRONT, nfwd, nside, c.up, rev, nside, OPPOSITE[nfwd]))
         return ()
     if tag == J_PUSHER and c.child == o.LCHILD1 and face == c.to_main():
         ctx.become(Pusher(nfwd, nside, c.up, rev, count))
@@ -271,9 +303,17 @@ class Puller(LMain):
     name = "lmain"
 
     def __init__(
-        self, ofwd: int, oside: int, up: int, rev: int, count: int, nfwd: int, nside: int
+        self,
+        ofwd: int,
+        oside: int,
+        up: int,
+        rev: int,
+        count: int,
+        nfwd: int,
+        nside: int,
+        status: int = o.TRUE_FRONT,
     ) -> None:
-        LMain.__init__(self, nfwd, nside, up, o.TRUE_FRONT, o.initial_flags(0), False, rev)
+        LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(0), False, rev)
         self.turn = count
         self.ofwd = ofwd
         self.oside = oside
@@ -303,8 +343,21 @@ class Puller(LMain):
             self.dirty = True
             ctx.stay_awake()
             return ()
-        if face == OPPOSITE[self.oside] and kind == o.READY_TO_DIS:
+        if face == OPPOSITE[self.oside] and kind == o.READY_TO_DIS and self.gstat >= 0:
             return (0 if ctx.touching(OPPOSITE[self.ofwd]) else 1,)
+        if kind == o.JUNCTION and body[0] == J_ROW1:
+            return ()  # told again (the reply was lost): it is the PULLER already
+        if face == OPPOSITE[self.oside] and kind == o.JUNCTION and body[0] == J_GSTAT:
+            self.gstat = body[1]
+            self.dirty = True
+            ctx.stay_awake()
+            return ()
+        if face == OPPOSITE[self.oside] and kind == o.JUNCTION and body[0] == J_END:
+            # Right turn: the old section is gone; this row, the last, is the backend now.
+            if self.gstat >= 0:
+                self.gstat = -1
+                self._set_status(ctx, o.BACKEND)
+            return ()
         if face == OPPOSITE[self.ofwd] and kind == o.BECOME_FREE:
             return self._old_order() if self._g_back() else None
         return LMain.on_question(self, ctx, face, kind, body)
@@ -312,7 +365,7 @@ class Puller(LMain):
     def on_tick(self, ctx):
         dirty = self.dirty
         up = self.up
-        if ctx.contact_changed(up) and ctx.touching(up) and not dirty:
+        if ctx.contact_changed(up) and ctx.touching(up):
             # A pull put another module in the temporary child's place.
             self.acks &= ~V_ACK
             body = (o.LCHILD_TEMP, self.status, self.fwd, self.side, up, self.rev)
@@ -322,6 +375,175 @@ class Puller(LMain):
             ctx.watch(self.watched())
         behind = OPPOSITE[self.ofwd]
         direct(ctx, behind, self._old_order() if self._g_back() else None, dirty)
+
+
+class RightG(LMain):
+    """Right turn: ``R0`` is the new row 0's L-main, the true-frontend of the new section (new
+    frame), and at once, until the old section is gone, the old frame's L-main of ``G``: it
+    takes the backend status from the old section's last L-group, directs the modules behind it
+    and checks, in the old frame, the spaces behind ``G`` (its L-child-2, the PULLER; itself; its
+    L-child-1, through the temporary child); once clear, the PULLER's row is the backend."""
+
+    __slots__ = ("ofwd", "oside", "gstat", "gphase")
+    name = "lmain"
+
+    def __init__(self, m: LMain, nfwd: int, count: int, turn: int) -> None:
+        LMain.__init__(self, nfwd, m.fwd, m.up, o.TRUE_FRONT, o.initial_flags(0), False, m.rev)
+        self.turn = count
+        self.ofwd, self.oside = m.fwd, m.side
+        self.gstat = o.MIDDLE
+        self.gphase = 0
+
+    def on_start(self, ctx) -> None:
+        frame = (self.turn, 0, self.rev, self.fwd, self.side)
+        ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
+        ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame))
+        LMain.on_start(self, ctx)
+
+    def _g_back(self) -> bool:
+        return self.gstat == o.BACKEND
+
+    def watched(self) -> int:
+        mask = LMain.watched(self)
+        if self._g_back():
+            mask |= 1 << OPPOSITE[self.ofwd]
+        return mask
+
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.BECOME_BACKEND and face == OPPOSITE[self.ofwd] and self.gstat >= 0:
+            if body and body[-1] != self.rev:
+                return None
+            if self.gstat == o.MIDDLE:
+                self.gstat = o.BACKEND
+                self.gphase = G_CHECK2
+                self.dirty = True
+                for f in (self.up, self.oside):
+                    ctx.ask(f, o.JUNCTION, (J_GSTAT, o.BACKEND))
+                ctx.stay_awake()
+            return ()
+        return LMain.on_question(self, ctx, face, kind, body)
+
+    def on_reply(self, ctx, face, kind, body):
+        if kind == o.READY_TO_DIS and self.gphase:
+            if self.gphase == G_CHECK2 and face == self.oside and body[0] == 1:
+                self.gphase = G_SELF
+            elif self.gphase == G_CHECK1 and face == self.up and body[0] == 1:
+                self.gphase = G_CLEAR
+            ctx.stay_awake()
+            return
+        if kind == o.JUNCTION:
+            return
+        LMain.on_reply(self, ctx, face, kind, body)
+
+    def on_tick(self, ctx):
+        dirty = self.dirty
+        LMain.on_tick(self, ctx)
+        if self.gstat < 0:
+            return
+        behind = OPPOSITE[self.ofwd]
+        old = o.order(o.GOTO, self.ofwd, self.oside, self.up, self.up, self.rev)
+        direct(ctx, behind, old if self._g_back() else None, dirty)
+        if dirty:
+            ctx.watch(self.watched())
+        phase = self.gphase
+        if phase == G_CHECK2 and not ctx.asking(self.oside, o.READY_TO_DIS):
+            ctx.ask(self.oside, o.READY_TO_DIS, (0,))
+        if phase == G_SELF and not ctx.touching(behind):
+            self.gphase = phase = G_CHECK1
+        if phase == G_CHECK1 and not ctx.asking(self.up, o.READY_TO_DIS):
+            ctx.ask(self.up, o.READY_TO_DIS, (0,))
+        if phase == G_CLEAR:
+            # The old section is gone: G is no more; the PULLER's row is the backend.
+            self.gstat = -1
+            self.gphase = 0
+            ctx.cancel(behind, o.MOVE_DIRECTION)
+            ctx.ask(self.oside, o.JUNCTION, (J_END,))
+            ctx.ask(self.up, o.JUNCTION, (J_END,))
+            ctx.watch(self.watched())
+        ctx.stay_awake()
+
+
+class DualChild(LChild1):
+    """Right turn: ``R0``'s L-child-1, the new row 0's L-child-1 (new frame) and, until the old
+    section is gone, ``G``'s L-child-1 in the old frame: it directs the modules behind it, gives
+    them their way in, and answers ``G``'s READY-TO-DIS (behind it, then behind ``G``'s path
+    space, through the temporary child there, which must be in its place)."""
+
+    __slots__ = ("ofwd", "oside", "gstat", "gclear")
+    name = "lchild1"
+
+    def __init__(
+        self, status: int, fwd: int, side: int, up: int, rev: int, ofwd: int, oside: int
+    ) -> None:
+        LChild1.__init__(self, status, fwd, side, up, rev)
+        self.ofwd, self.oside = ofwd, oside
+        self.gstat = o.MIDDLE
+        self.gclear = -1
+
+    def on_start(self, ctx) -> None:
+        # The new row 0's path module is still Y's L-child-1: make it a free module first.
+        ctx.ask(self.side, o.JUNCTION, (J_FREE,))
+        LChild1.on_start(self, ctx)
+
+    def _old_order(self) -> tuple:
+        return o.order(o.GOTO_ENTER, self.ofwd, self.oside, self.up, self.oside, self.rev)
+
+    def _g_back(self) -> bool:
+        return self.gstat == o.BACKEND
+
+    def watched(self) -> int:
+        mask = LChild1.watched(self)
+        if self._g_back():
+            mask |= 1 << OPPOSITE[self.ofwd]
+        return mask
+
+    def on_question(self, ctx, face, kind, body):
+        if kind == o.JUNCTION and face == self.to_main() and body[0] == J_GSTAT:
+            self.gstat = body[1]
+            self.dirty = True
+            ctx.stay_awake()
+            return ()
+        if kind == o.JUNCTION and face == self.to_main() and body[0] == J_END:
+            self.gstat = -1
+            ctx.cancel(OPPOSITE[self.ofwd], o.MOVE_DIRECTION)
+            self.dirty = True
+            ctx.stay_awake()
+            return ()
+        if kind == o.BECOME_FREE and face == OPPOSITE[self.ofwd] and self.gstat >= 0:
+            return self._old_order() if self._g_back() else None
+        if kind == o.READY_TO_DIS and face == self.to_main() and self.gstat >= 0:
+            behind, path = OPPOSITE[self.ofwd], self.oside
+            if ctx.touching(behind):
+                self.gclear = -1
+                return (0,)
+            if not ctx.touching(path):
+                return None  # the temporary child is on its way into its place
+            if self.gclear < 0:
+                if not ctx.asking(path, o.BACK_CLEAR):
+                    ctx.ask(path, o.BACK_CLEAR, (self.ofwd,))
+                return None
+            answer, self.gclear = self.gclear, -1
+            return (answer,)
+        return LChild1.on_question(self, ctx, face, kind, body)
+
+    def on_reply(self, ctx, face, kind, body):
+        if kind == o.BACK_CLEAR and face == self.oside and self.gstat >= 0:
+            self.gclear = body[0]
+            return
+        if kind == o.JUNCTION and face == self.side:
+            self.dirty = True  # the path module is a free module now: its order again
+            ctx.stay_awake()
+            return
+        LChild1.on_reply(self, ctx, face, kind, body)
+
+    def on_tick(self, ctx):
+        dirty = self.dirty
+        LChild1.on_tick(self, ctx)
+        if self.gstat >= 0:
+            behind = OPPOSITE[self.ofwd]
+            direct(ctx, behind, self._old_order() if self._g_back() else None, dirty)
+            if dirty:
+                ctx.watch(self.watched(), 0)
 
 
 class TempChild(LChild1):
@@ -446,6 +668,8 @@ class Pusher(Role):
         ctx.stay_awake()
 
     def on_question(self, ctx, face, kind, body):
+        if kind == o.JUNCTION:
+            return ()  # J_PUSHER again (the reply was lost): it is the PUSHER's child already
         if kind == o.PUSH_REQUEST:
             if self.away or self.moving or face != self.fwd or ctx.requested:
                 return None
@@ -501,7 +725,9 @@ __all__ = [
     "Headless",
     "JunctionG",
     "Puller",
+    "DualChild",
     "Pusher",
+    "RightG",
     "TempChild",
     "child_question",
     "deciding_reply",

@@ -33,7 +33,7 @@ REVERSE = "reverse"
 TURN_LEFT = "turn-left"
 TURN_RIGHT = "turn-right"
 REQUESTS = (REVERSE, TURN_LEFT, TURN_RIGHT)
-IMPLEMENTED = (REVERSE, TURN_LEFT)
+IMPLEMENTED = REQUESTS
 
 _ACK = int(Kind.ACK_REVERSE_DIRECTION)
 _REVERSE = int(Kind.REVERSE_DIRECTION)
@@ -130,10 +130,6 @@ class Controller:
         """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
-        if kind not in IMPLEMENTED:
-            raise ControlError(
-                f"{kind}: not implemented yet (turn-left is, for a robot one tunnel wide)"
-            )
         if kind != REVERSE and len(self.tunnels) != 1:
             raise ControlError(
                 f"{kind}: turns are built for a robot one tunnel wide only so far "

@@ -32,11 +32,11 @@
     repeat_every = 1          # steps between repeats, until every tunnel acknowledged
 
     [[control]]               # requests, sent in order, one at a time
-    request = "reverse"       # reverse | turn-left (one tunnel wide; turn-right: not yet)
+    request = "reverse"       # reverse | turn-left | turn-right (turns: one tunnel wide)
     at = 40                   # at this step, or: at_distance = 2.5 (units travelled)
 
     [[route]]                 # instead of run.goal: legs travelled in order (runs/route.py)
-    direction = "+x"          # +x | -x | +y (after a turn-left; -y needs turn-right: not yet)
+    direction = "+x"          # +x | -x | +y | -y (y legs after a turn)
     length = 3                # units; the goal is the sum of the legs' lengths
 
 Every table forbids unknown keys. ``load_scenario`` turns every problem (a
@@ -388,10 +388,6 @@ class ControlEntry(_Table):
     def _one_time(self) -> ControlEntry:
         if (self.at is None) == (self.at_distance is None):
             raise ValueError('give exactly one of "at" (a step) and "at_distance" (units)')
-        if self.request == "turn-right":
-            raise ValueError(
-                "turn-right: not implemented yet (turn-left is, for a robot one tunnel wide)"
-            )
         return self
 
     def entry(self) -> tuple[str, int | None, float | None]:
@@ -408,15 +404,6 @@ class Leg(_Table):
 
     direction: Literal["+x", "-x", "+y", "-y"]
     length: Annotated[Positive, AfterValidator(_at_most(MAX_STEPS))]
-
-    @model_validator(mode="after")
-    def _needs_no_turn(self) -> Leg:
-        if self.direction == "-y":
-            raise ValueError(
-                "a leg along -y needs a right turn (CHANGE-DIRECTION), which is not "
-                "implemented yet; legs go along +x, -x, or +y (after a turn-left)"
-            )
-        return self
 
 
 class OutputConfig(_Table):
