@@ -23,8 +23,8 @@ three reproducible models; a run passes with no violation, no deadlock, a front 
 
     python -m robomotion_actors.runs.steering --sweep --sides 4,6 --seeds 3
 
-For one left turn (CHANGE-DIRECTION) requested at step ``at`` of a box ``length x 2 x 2`` (the
-robot turns are built for so far; ``--turn``):
+For one left turn (CHANGE-DIRECTION; ``--right``: a right turn) requested at step ``at`` of a
+box ``length x 2 x 2`` (the robot turns are built for so far; ``--turn``):
 
 - ``acknowledged``: steps from the request until the junction was committed (its L-main's
   acknowledgement reached the controller);
@@ -32,10 +32,10 @@ robot turns are built for so far; ``--turn``):
   of the modules reached its final value: the old section was taken apart through it);
 - ``full_effect``: what the turn costs, in steps, against one that took effect at once at the
   forward speed ``v`` measured before the request: ``(T - at) - (y(T) - y(at)) / v`` at the last
-  step ``T`` (``y``: the mean ``y``).  The robot moving along ``+y`` at full speed from step
-  ``at + full_effect`` on would be where it is at ``T``.
+  step ``T`` (``y``: the mean ``y``, negated for a right turn).  The robot moving along the new
+  axis at full speed from step ``at + full_effect`` on would be where it is at ``T``.
 
-    python -m robomotion_actors.runs.steering --turn --length 8 --seeds 5
+    python -m robomotion_actors.runs.steering --turn --length 8 --seeds 5 [--right]
 """
 
 from __future__ import annotations
@@ -122,8 +122,10 @@ def turn_effect(
     at: int = 60,
     after: int = 300,
     controller_drop: float = 0.0,
+    right: bool = False,
 ) -> dict[str, Any]:
-    """The figures of one left turn at step ``at`` of a box ``length x 2 x 2``."""
+    """The figures of one left (or right) turn at step ``at`` of a box ``length x 2 x 2``."""
+    sign = -1 if right else 1  # along the new axis: +y (left) or -y (right)
     means: list[tuple[float, float]] = []  # the centre of mass after each step
     lowest: list[int] = []  # the smallest x of a module after each step
     holder: list[Simulation] = []
@@ -131,7 +133,8 @@ def turn_effect(
     def progress(t: int, distance: float) -> None:
         world = holder[0].runtime.world
         cells = [unpack(world.pos[i]) for i in range(world.n)]
-        means.append((sum(c[0] for c in cells) / world.n, sum(c[1] for c in cells) / world.n))
+        y = sign * sum(c[1] for c in cells) / world.n
+        means.append((sum(c[0] for c in cells) / world.n, y))
         lowest.append(min(c[0] for c in cells))
 
     sim = Simulation(
@@ -141,7 +144,7 @@ def turn_effect(
         goal=None,
         max_steps=at + after,
         faults=Faults(drop=drop, controller_drop=controller_drop),
-        control=[("turn-left", at, None)],
+        control=[("turn-right" if right else "turn-left", at, None)],
         progress=progress,
     )
     holder.append(sim)
@@ -156,6 +159,7 @@ def turn_effect(
     tail = min(100, end - at)
     return {
         "length": length,
+        "turn": "right" if right else "left",
         "model": model,
         "seed": seed,
         "drop": drop,
@@ -225,6 +229,7 @@ def main() -> None:
     p.add_argument("--first-seed", type=int, default=1, help="sweep: seeds first .. --seeds")
     p.add_argument("--turn", action="store_true", help="a left turn of a box LENGTH x 2 x 2")
     p.add_argument("--length", type=int, default=8, help="turn: the box's length")
+    p.add_argument("--right", action="store_true", help="turn: a right turn instead")
     args = p.parse_args()
     if args.turn:
         for seed in range(1, args.seeds + 1):
@@ -235,6 +240,7 @@ def main() -> None:
                 drop=args.drop,
                 at=args.at,
                 controller_drop=args.controller_drop,
+                right=args.right,
             )
             print(json.dumps(figures))
         return
