@@ -79,19 +79,8 @@ def reverse(
     key_file: KEY_FILE = None,
 ) -> None:
     """REVERSE-DIRECTION, live: the robot goes back the way it came."""
-    if transport not in ("inprocess", "zenoh"):
-        fail(f"--transport: choose inprocess or zenoh, not {transport!r}")
-    if run_id is not None:
-        if scenario is not None:
-            fail("--run-id sends to a running authority: give no scenario")
-        _to_running("reverse", run_id, connect, key_file, after, every, times)
-        return
-    if transport == "zenoh":
-        _live_zenoh(
-            "reverse", scenario, hosts, after, every, times, seconds_per_step, max_steps, json_out
-        )
-        return
-    _live("reverse", scenario, after, every, times, seconds_per_step, max_steps, json_out)
+    _send("reverse", scenario, after, every, times, seconds_per_step, max_steps, json_out,
+          transport, hosts, run_id, connect, key_file)  # fmt: skip
 
 
 @app.command("turn")
@@ -102,11 +91,48 @@ def turn(
     seconds_per_step: STEP_SECONDS = 0.01,
     max_steps: MAX_STEPS = None,
     json_out: JSON_OUT = False,
+    transport: TRANSPORT = "inprocess",
+    hosts: HOSTS = 2,
+    run_id: RUN_ID = None,
+    connect: CONNECT = None,
+    key_file: KEY_FILE = None,
 ) -> None:
     """CHANGE-DIRECTION, live: the robot (one tunnel wide) turns left or right."""
     if side not in ("left", "right"):
         fail(f"turn {side}: choose left or right")
-    _live(f"turn-{side}", scenario, after, 1.0, 1, seconds_per_step, max_steps, json_out)
+    _send(f"turn-{side}", scenario, after, 1.0, 1, seconds_per_step, max_steps, json_out,
+          transport, hosts, run_id, connect, key_file)  # fmt: skip
+
+
+def _send(
+    request: str,
+    scenario: Path | None,
+    after: float,
+    every: float,
+    times: int,
+    seconds_per_step: float,
+    max_steps: int | None,
+    json_out: bool,
+    transport: str,
+    hosts: int,
+    run_id: str | None,
+    connect: list[str] | None,
+    key_file: Path | None,
+) -> None:
+    """One request, ``times`` times: to a running authority (``run_id``), or with a
+    wall-clock run of the scenario started here, in-process or over Zenoh."""
+    if transport not in ("inprocess", "zenoh"):
+        fail(f"--transport: choose inprocess or zenoh, not {transport!r}")
+    if run_id is not None:
+        if scenario is not None:
+            fail("--run-id sends to a running authority: give no scenario")
+        _to_running(request, run_id, connect, key_file, after, every, times)
+    elif transport == "zenoh":
+        _live_zenoh(
+            request, scenario, hosts, after, every, times, seconds_per_step, max_steps, json_out
+        )
+    else:
+        _live(request, scenario, after, every, times, seconds_per_step, max_steps, json_out)
 
 
 def _live(
@@ -119,10 +145,7 @@ def _live(
     max_steps: int | None,
     json_out: bool,
 ) -> None:
-    if after < 0 or every <= 0:
-        fail("--after must be >= 0 and --every > 0 (seconds)")
-    if times < 1:
-        fail("--times must be at least 1")
+    _check_times(after, every, times)
     s = scenario_or_default(path)
     changes: dict[str, Any] = {
         "run.model": "wallclock",

@@ -211,6 +211,53 @@ def test_controller_requests_over_zenoh_give_the_in_process_trace(tmp_path, host
     assert trace_hash(over) == trace_hash(inproc)
 
 
+def test_a_turn_over_zenoh_gives_the_in_process_trace(tmp_path):
+    """CHANGE-DIRECTION over --transport zenoh: a box one tunnel wide on an L-shaped route
+    (+x 3, turn left, +y 4) with drop 0.2 and duplicate 0.1 writes the in-process
+    synchronous trace byte for byte over 2 hosts, both legs done at the same steps."""
+    run_id = new_run_id()
+    s = tmp_path / "turn.toml"
+    s.write_text(
+        f"""
+name = "zenoh-turn"
+[world]
+shape = "box"
+sides = [8, 2, 2]
+[run]
+model = "synchronous"
+seed = 3
+max_steps = 1500
+[faults]
+drop = 0.2
+duplicate = 0.1
+[zenoh]
+run_id = "{run_id}"
+join_timeout = 10.0
+[[route]]
+direction = "+x"
+length = 3
+[[route]]
+direction = "+y"
+length = 4
+[[control]]
+request = "turn-left"
+at_distance = 2
+"""
+    )
+    inproc = tmp_path / "in.jsonl"
+    r = subprocess.run([*CLI, "run", str(s), "--trace", str(inproc), "--json"],
+                       capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    over = tmp_path / "z.jsonl"
+    z = run_cli(["run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(over),
+                 "--json"], run_id)  # fmt: skip
+    assert z.returncode == 0, z.stderr
+    a, b = json.loads(r.stdout), json.loads(z.stdout)
+    assert a["reached"] and [leg["done_at"] is not None for leg in a["route"]] == [True, True]
+    assert b["route"] == a["route"] and b["control"] == a["control"]
+    assert trace_hash(over) == trace_hash(inproc)
+
+
 def test_faults_that_heal_mid_run_over_zenoh_give_the_in_process_trace(tmp_path):
     """run.heal_at over --transport zenoh: the faults stop at the end of step 25 on
     the authority and on every host, and 2 hosts write the in-process trace."""
@@ -689,6 +736,44 @@ def test_robomotion_control_reverses_a_wall_clock_run_over_zenoh_live(tmp_path):
     assert all(c["acknowledged"] is not None for c in m["control"])
     assert m["zenoh"]["live_control_requests"] == {"queued": 2, "refused": []}
     assert m["violations"] == 0 and not m["deadlock"] and m["controller_delivered"] > 0
+
+
+def test_robomotion_control_turns_a_wall_clock_run_over_zenoh_live(tmp_path):
+    """control turn left --transport zenoh: a box one tunnel wide, on a route of 1 unit
+    along +x and then 3 along +y, is turned by a CHANGE-DIRECTION sent live from the
+    command's own Zenoh session, and reaches the end of its route with no violation."""
+    run_id = new_run_id()
+    s = tmp_path / "turn.toml"
+    s.write_text(
+        f"""
+[world]
+shape = "box"
+sides = [8, 2, 2]
+[run]
+model = "wallclock"
+seed = 1
+max_steps = 3000
+[runtime]
+seconds_per_step = 0.01
+[zenoh]
+run_id = "{run_id}"
+[[route]]
+direction = "+x"
+length = 1
+[[route]]
+direction = "+y"
+length = 3
+"""
+    )
+    r = run_cli(["control", "turn", "left", str(s), "--transport", "zenoh", "--hosts", "2",
+                 "--after", "0.5", "--json"], run_id)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    assert [c["request"] for c in m["control"]] == ["turn-left"]
+    assert m["control"][0]["acknowledged"] is not None
+    assert m["zenoh"]["live_control_requests"] == {"queued": 1, "refused": []}
+    assert m["reached"] and [leg["done_at"] is not None for leg in m["route"]] == [True, True]
+    assert m["violations"] == 0 and not m["deadlock"]
 
 
 def test_robomotion_control_sends_to_a_running_authority_by_run_id(tmp_path):
