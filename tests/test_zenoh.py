@@ -211,39 +211,43 @@ def test_controller_requests_over_zenoh_give_the_in_process_trace(tmp_path, host
     assert trace_hash(over) == trace_hash(inproc)
 
 
+def turn_scenario(tmp_path: Path, run_id: str, model: str, *, first: int, then: int,
+                  at_distance: float | None = None, extra: str = "") -> Path:  # fmt: skip
+    """A box one tunnel wide on an L-shaped route: ``first`` units along +x, then
+    ``then`` along +y (turned by [[control]] at ``at_distance``, or live)."""
+    control = (f'[[control]]\nrequest = "turn-left"\nat_distance = {at_distance}\n'
+               if at_distance is not None else "")  # fmt: skip
+    s = tmp_path / "turn.toml"
+    s.write_text(
+        f"""name = "zenoh-turn"
+[world]
+shape = "box"
+sides = [8, 2, 2]
+[run]
+model = "{model}"
+seed = 3
+max_steps = 3000
+{extra}[zenoh]
+run_id = "{run_id}"
+join_timeout = 10.0
+[[route]]
+direction = "+x"
+length = {first}
+[[route]]
+direction = "+y"
+length = {then}
+{control}"""
+    )
+    return s
+
+
 def test_a_turn_over_zenoh_gives_the_in_process_trace(tmp_path):
     """CHANGE-DIRECTION over --transport zenoh: a box one tunnel wide on an L-shaped route
     (+x 3, turn left, +y 4) with drop 0.2 and duplicate 0.1 writes the in-process
     synchronous trace byte for byte over 2 hosts, both legs done at the same steps."""
     run_id = new_run_id()
-    s = tmp_path / "turn.toml"
-    s.write_text(
-        f"""
-name = "zenoh-turn"
-[world]
-shape = "box"
-sides = [8, 2, 2]
-[run]
-model = "synchronous"
-seed = 3
-max_steps = 1500
-[faults]
-drop = 0.2
-duplicate = 0.1
-[zenoh]
-run_id = "{run_id}"
-join_timeout = 10.0
-[[route]]
-direction = "+x"
-length = 3
-[[route]]
-direction = "+y"
-length = 4
-[[control]]
-request = "turn-left"
-at_distance = 2
-"""
-    )
+    s = turn_scenario(tmp_path, run_id, "synchronous", first=3, then=4, at_distance=2,
+                      extra="[faults]\ndrop = 0.2\nduplicate = 0.1\n")  # fmt: skip
     inproc = tmp_path / "in.jsonl"
     r = subprocess.run([*CLI, "run", str(s), "--trace", str(inproc), "--json"],
                        capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT)  # fmt: skip
@@ -743,28 +747,8 @@ def test_robomotion_control_turns_a_wall_clock_run_over_zenoh_live(tmp_path):
     along +x and then 3 along +y, is turned by a CHANGE-DIRECTION sent live from the
     command's own Zenoh session, and reaches the end of its route with no violation."""
     run_id = new_run_id()
-    s = tmp_path / "turn.toml"
-    s.write_text(
-        f"""
-[world]
-shape = "box"
-sides = [8, 2, 2]
-[run]
-model = "wallclock"
-seed = 1
-max_steps = 3000
-[runtime]
-seconds_per_step = 0.01
-[zenoh]
-run_id = "{run_id}"
-[[route]]
-direction = "+x"
-length = 1
-[[route]]
-direction = "+y"
-length = 3
-"""
-    )
+    s = turn_scenario(tmp_path, run_id, "wallclock", first=1, then=3,
+                      extra="[runtime]\nseconds_per_step = 0.01\n")  # fmt: skip
     r = run_cli(["control", "turn", "left", str(s), "--transport", "zenoh", "--hosts", "2",
                  "--after", "0.5", "--json"], run_id)  # fmt: skip
     assert r.returncode == 0, r.stderr
