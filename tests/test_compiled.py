@@ -8,6 +8,7 @@ users extend stay extendable: a Python subclass's override is what the runtime c
 
 from __future__ import annotations
 
+import ast
 import importlib
 import importlib.machinery
 from pathlib import Path
@@ -51,6 +52,24 @@ def test_the_compiled_modules_are_the_ones_imported_and_up_to_date():
                 assert source.stat().st_mtime <= built, (
                     f"{ext.name} is older than {source.name}: rebuild with `pip install -e .`"
                 )
+
+
+def compiled_list() -> list[str]:
+    """setup.py's ``COMPILED``, read from its source (importing it would run setup())."""
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "COMPILED" for t in node.targets
+        ):
+            return ast.literal_eval(node.value)
+    raise AssertionError("setup.py has no COMPILED list")
+
+
+def test_no_extension_is_left_over_from_a_module_no_longer_compiled():
+    """An extension beside a module that left ``COMPILED`` would still be imported in
+    place of the source: delete it (a checkout that built it at an older commit)."""
+    stray = sorted(set(built_extensions()) - set(compiled_list()))
+    assert not stray, f"extensions of modules setup.py no longer compiles: {stray}"
 
 
 def test_roles_stay_plain_python_classes():
