@@ -1,5 +1,5 @@
 """CHANGE-DIRECTION, stage (a): a robot one tunnel wide (box a x 2 x 2) turns left and right
-(roles/turn.py, docs/turns.md).
+(roles/turn.py, docs/turns.md); stage (b), first step: two stacked tunnels (box a x 2 x 4).
 
 Whole runs in every execution model, with and without message loss: the junction forms through
 the roles, the old section is taken apart through it, and the robot goes on along +y; every move
@@ -257,10 +257,17 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ({"world": {"size": 4}, "control": [{"request": "turn-left", "at": 3}]}, "one tunnel"),
         (
             {
-                "world": {"shape": "box", "sides": [8, 2, 4]},
+                "world": {"shape": "box", "sides": [8, 2, 6]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "one tunnel",
+            "one or two high",
+        ),
+        (
+            {
+                "world": {"shape": "box", "sides": [8, 4, 2]},
+                "control": [{"request": "turn-left", "at": 3}],
+            },
+            "one tunnel wide",
         ),
         (
             {
@@ -270,7 +277,7 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
             "the one request",
         ),
     ],
-    ids=["cube", "two-stacked", "turn-and-reverse"],
+    ids=["cube", "three-stacked", "two-side-by-side", "turn-and-reverse"],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
     """Turns are built for a robot one tunnel wide, one turn a run: anything else is a one-line
@@ -298,3 +305,106 @@ def test_the_controller_numbers_turns_apart_from_reversals_and_waits_for_their_o
     rt.controller_inbox = [(0, o.ACK_CHANGE_DIRECTION, (1,))]
     controller.step(3)
     assert controller.idle and controller.done[0].acknowledged == 3
+
+
+# -- stage (b), first step: two tunnels stacked (box a x 2 x 4) -----------------------------------
+
+STACKED_MODELS = [m for m in MODELS if m[1] in (NONE, DROP)]
+STACKED_IDS = [i for m, i in zip(MODELS, IDS, strict=True) if m[1] in (NONE, DROP)]
+
+
+def stacked_route(model: str, faults: dict, tmp_path, request: str, leg: str, length: int = 4):
+    """The L-shaped route of a box 8 x 2 x 4; also where each level's deciding L-main stood
+    (a :class:`turn.Headless` or :class:`turn.RightG` role, read from the run each step)."""
+    s = Scenario.from_dict(
+        {
+            "world": {"shape": "box", "sides": [8, 2, 4]},
+            "run": {"model": model, "seed": 1, "max_steps": 1500},
+            "faults": faults,
+            "route": [{"direction": "+x", "length": 3}, {"direction": leg, "length": length}],
+            "control": [{"request": request, "at_distance": 2}],
+        }
+    )
+    trace = tmp_path / "stacked.jsonl"
+    sim = s.to_simulation(trace_path=str(trace))
+    deciders: dict[int, tuple] = {}
+
+    def watch() -> bool:
+        for m in sim.runtime.modules:
+            if isinstance(m.role, (turn.Headless, turn.RightG)) and m.id not in deciders:
+                deciders[m.id] = unpack(sim.world.pos[m.id])
+        return False
+
+    outcome = asyncio.run(sim.run(should_stop=watch))
+    return sim, outcome, verify_trace(trace), sorted(deciders.values())
+
+
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "faults"), STACKED_MODELS, ids=STACKED_IDS)
+def test_two_stacked_tunnels_turn_at_the_bottom_ones_slice_and_reach_the_end_of_the_route(
+    model, faults, kind, leg, tmp_path
+):
+    """Box 8 x 2 x 4, +x 3 then 4 along the new axis: the bottom tunnel decides and tells the
+    one above (J_LEVEL), both junctions form at the same slice, the robot reaches its goal with
+    its two tunnels still stacked; no violation, no deadlock, the trace verifies."""
+    sim, outcome, summary, deciders = stacked_route(model, faults, tmp_path, kind, leg)
+    m = outcome.metrics
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
+    assert m["control"][0]["acknowledged"] is not None
+    assert summary["ok"] and summary["complete"]
+    # one decider per level (left: Y; right: Y and R0), the levels at the same slices
+    bottom = [c for c in deciders if c[2] == 0]
+    assert bottom and [(x, y, 2) for x, y, _ in bottom] == [c for c in deciders if c[2] == 2]
+    assert len(deciders) == 2 * len(bottom)
+    # the new section's cross-section is x in {X+1, X+2}, both levels (what is left of the old
+    # section, behind it, is gone once the robot has gone further: the test below)
+    cells = [unpack(c) for c in sim.world.pos]
+    x = max(c[0] for c in bottom)
+    assert all(c[0] < x - 1 or c[0] in (x - 1, x) for c in cells)
+    assert {(c[0], c[2]) for c in cells if c[0] >= x - 1} == {
+        (a, z) for a in (x - 1, x) for z in range(4)
+    }
+
+
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "faults"), STACKED_MODELS, ids=STACKED_IDS)
+def test_after_the_turn_two_stacked_tunnels_travel_the_new_way_still_stacked(
+    model, faults, kind, leg, tmp_path
+):
+    """8 units along the new axis: the old section is gone, every module is in the new
+    section's cross-section (x in {X+1, X+2}, z in 0..3), on the new side of the junction."""
+    sim, outcome, summary, deciders = stacked_route(model, faults, tmp_path, kind, leg, 8)
+    m = outcome.metrics
+    assert m["violations"] == 0 and not m["deadlock"] and summary["ok"]
+    assert m["route"][1]["done_at"] is not None
+    x = max(c[0] for c in deciders)
+    cells = [unpack(c) for c in sim.world.pos]
+    assert {(c[0], c[2]) for c in cells} == {(a, z) for a in (x - 1, x) for z in range(4)}
+    ys = [c[1] for c in cells]
+    assert min(ys) >= 0 if kind == "turn-left" else max(ys) <= 1
+
+
+def test_the_level_above_turns_only_where_the_bottom_tells_it_to():
+    """An alt-frontend above (HAS_BELOW) agrees to J_LEVEL only while it has not asked to take
+    the front; one that has passed the slice says no; with the turn it waits for the bottom's
+    word before it asks STOP-BEING-FRONTEND."""
+    flags = o.initial_flags(o.HAS_BELOW)
+    upper = LMain(PX, PY, PZ, o.ALT_FRONT, flags, initialized=True)
+    ctx = FakeContext(touching=(PX, PY, PZ, NZ))
+    assert upper.on_question(ctx, NZ, o.JUNCTION, (turn.J_LEVEL, 1, o.LEFT, 0)) == (1,)
+    assert upper.pending == (1, o.LEFT) and upper.phase == turn.T_AGREED
+    passed = LMain(PX, PY, PZ, o.TRUE_FRONT, flags, initialized=True)
+    assert passed.on_question(ctx, NZ, o.JUNCTION, (turn.J_LEVEL, 1, o.LEFT, 0)) == (0,)
+    assert passed.pending is None
+    # told the turn by the controller, it asks the L-child-1 below and waits
+    waiting = LMain(PX, PY, PZ, o.ALT_FRONT, flags, initialized=True)
+    waiting.pending = (1, o.LEFT)
+    wctx = FakeContext(touching=(PX, PY, PZ, NZ))
+    waiting.on_tick(wctx)
+    assert [(f, k) for f, k, _ in wctx.asked] == [(NZ, o.JUNCTION)]
+    # the L-group below has passed this slice: it gives up the front without the turn
+    waiting.on_reply(wctx, NZ, o.JUNCTION, (1, o.TRUE_FRONT))
+    assert waiting.phase == turn.T_PASS
+    waiting.on_tick(wctx)
+    assert [b for f, k, b in wctx.asked if k == o.STOP_BEING_FRONTEND] == [(0,)]

@@ -139,7 +139,11 @@ class LChild(Role):
             ctx.become(Free(rev=self.rev))
 
     def on_reply(self, ctx, face, kind, body):
-        if kind == o.BACK_CLEAR:
+        if kind == o.JUNCTION:
+            from .turn import level_reply
+
+            level_reply(self, ctx, face, body)
+        elif kind == o.BACK_CLEAR:
             self.p_clear = body[0]
         elif kind == o.DIS_READY and face == self.outward():
             self.dis_yes = body[0]

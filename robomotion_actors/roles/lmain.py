@@ -242,8 +242,14 @@ class LMain(Role):
         elif kind == o.STOP_BEING_FRONTEND:
             # BECOME-TRUE-FRONTEND: the L-group behind gave up its frontend status.
             if self.status == o.ALT_FRONT:
+                from .turn import T_AGREED, T_PASS
+
+                # (A level above turns only where the bottom told it to: T_AGREED.)
+                passed = self.phase == T_PASS or (
+                    self.flags & o.HAS_BELOW and self.phase != T_AGREED
+                )
                 self._set_status(ctx, o.TRUE_FRONT)
-                if self.pending is not None:
+                if self.pending is not None and not passed:
                     from .turn import start
 
                     start(self, ctx)
@@ -406,7 +412,15 @@ class LMain(Role):
             behind = OPPOSITE[self.fwd]
             if complete and not ctx.asking(behind, o.STOP_BEING_FRONTEND):
                 # (With a turn to take, the L-group behind is told: its path module holds.)
-                body = (*self.pending, self.rev) if self.pending else (self.rev,)
+                pending = self.pending
+                if pending:
+                    from .turn import T_PASS, ask_level
+
+                    if ask_level(self, ctx):
+                        return  # the tunnel above must turn at this slice too: asked
+                    if self.phase == T_PASS:
+                        pending = None  # it has passed this slice: taken at the next one
+                body = (*pending, self.rev) if pending else (self.rev,)
                 ctx.ask(behind, o.STOP_BEING_FRONTEND, body)
         else:
             self._backend(ctx, complete, dirty)

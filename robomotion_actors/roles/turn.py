@@ -44,8 +44,18 @@ itself); its L-child-1 is :class:`DualChild`, in both frames likewise; the PULLE
 middle L-group whose corner module (FORWARD) pushes the new row 0's path module out (there is no
 PUSHER's child); once ``G`` is clear, the PULLER's row is the new section's backend.
 
-Not built yet (see docs/turns.md): stacked and side-by-side tunnels, a REVERSE-DIRECTION during
-or after a turn, a second turn.
+Two stacked tunnels (box ``a x 2 x 4``): the bottom one decides.  Its alt-frontend ``Y`` with
+the turn pending asks the L-main above it, through its L-child-1 (J_LEVEL), to turn at the same
+slice: an alt-frontend above that has not yet asked to take the front takes the turn and answers
+yes; one that has passed the slice says no, and ``Y`` hands the turn on to the next slice.  An
+alt-frontend above that has the turn from the controller does not take the front before the
+bottom's word, or before the L-group below it has passed (J_BELOW), so the upper front never runs
+ahead of the decision.  Each level then forms its own junction; the junction's L-mains keep their
+tunnels above and below (``VERTICAL``) in the new frame, so assembly and disassembly of the new
+section wait for the level below and above as in a straight tunnel.
+
+Not built yet (see docs/turns.md): side-by-side tunnels, more than two stacked, a
+REVERSE-DIRECTION during or after a turn, a second turn.
 """
 
 from __future__ import annotations
@@ -70,12 +80,24 @@ J_FREE = 9  # right turn, to Y's L-child-1: become a free module (the new row 0'
 J_DUAL = 10  # right turn, to R0's L-child-1: the new row 0's L-child-1 and G's L-child-1 at once
 J_GSTAT = 11  # right turn: G's status in the old frame (to its L-children)
 J_END = 12  # right turn: the old section is gone (to G's L-children)
+J_LEVEL = 13  # stacked tunnels: the bottom's deciding alt-frontend, through its L-child-1, to
+# the L-main above: turn at this slice too? (1: yes, it takes the turn; 0: it has passed it)
+J_BELOW = 14  # stacked: an upper alt-frontend expecting a turn, to the L-child-1 below it: your
+# L-group's status? (1, status); a free module answers (0, ...)
 
-G_CHECK2, G_SELF, G_CHECK1, G_CLEAR = 1, 2, 3, 4  # right turn: G's checks in the old frame
+G_CHECK2, G_SELF, G_CHECK1, G_CLEAR = 1, 2, 3, 4
+# The neighbours a junction L-main keeps in the new frame: the tunnels above and below (a column
+# one tunnel wide; they turn at the same slice).
+VERTICAL = o.HAS_ABOVE | o.HAS_BELOW  # right turn: G's checks in the old frame
 
 # L-main phases of a turn.
 J_HOLD = 9  # R0: its path module holds (asked to become headless)
 T_HEADLESS, T_COMMIT = 10, 11  # Y: deciding
+T_AGREED, T_PASS = 12, 13  # stacked: an alt-frontend whose level turns here / hands the turn on
+
+# An L-child-1 relaying J_LEVEL keeps the answer above it here (bits of ``relaying`` above the
+# two 16-bit counts: 1 asked, 2 yes, 3 no).
+_LEVEL_SHIFT = 32
 
 
 def cross(a: int, b: int) -> int:
@@ -106,11 +128,16 @@ def path_code(status: int) -> int:
 
 # -- the deciding frontend (called from LMain) -------------------------------------------------
 def may_turn(m: LMain, turn: int) -> bool:
-    """May the frontend L-main ``m`` take on this turn (one tunnel wide, toward its side)?"""
+    """May the frontend L-main ``m`` take on this turn (one tunnel wide, toward its side)?  In a
+    column of stacked tunnels only the bottommost decides; it tells the one above (J_LEVEL)."""
     status = m.status
     if status != o.TRUE_FRONT and status != o.ALT_FRONT:
         return False
-    if m.flags & o.NEIGHBOURS or (status == o.ALT_FRONT and m.phase == 2):  # F_REVERSED
+    # (A tunnel above the bottom one takes the turn as expected, and turns where the bottom
+    # tells it to: J_LEVEL.)
+    if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+        return False
+    if status == o.ALT_FRONT and m.phase == 2:  # F_REVERSED
         return False
     nfwd = turned(m.fwd, m.up, turn)
     return nfwd == m.side or nfwd == OPPOSITE[m.side]
@@ -147,8 +174,21 @@ def call_off(m: LMain, ctx, release: bool) -> None:
 
 
 def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
-    """Replies to the deciding true-frontend ``Y``."""
+    """Replies to the deciding true-frontend ``Y`` (and to ``Y`` as an alt-frontend asking the
+    level above, J_LEVEL)."""
     phase = m.phase
+    if kind == o.JUNCTION and face == m.up and m.status == o.ALT_FRONT:
+        if m.pending is not None and phase == 0 and body:
+            m.phase = T_AGREED if body[0] == 1 else T_PASS
+            ctx.stay_awake()
+        return
+    if kind == o.JUNCTION and face == OPPOSITE[m.up] and m.status == o.ALT_FRONT:
+        # J_BELOW: the L-group below has passed this slice (no longer an alt-frontend)
+        if m.pending is not None and phase == 0 and len(body) == 2 and body[0] == 1:
+            if body[1] != o.ALT_FRONT:
+                m.phase = T_PASS
+        ctx.stay_awake()
+        return
     if m.pending is None or face != OPPOSITE[m.fwd]:
         return
     count, turn = m.pending
@@ -173,7 +213,10 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
 
 # -- R0, the L-main behind the deciding one ----------------------------------------------------
 def headless_question(m: LMain, ctx, face: int, kind: int, body: tuple):
-    """BECOME-HEADLESS and the JUNCTION questions to ``R0`` (from the true-frontend ahead)."""
+    """BECOME-HEADLESS and the JUNCTION questions to ``R0`` (from the true-frontend ahead), and
+    J_LEVEL to the L-main above a deciding ``Y`` (from below)."""
+    if kind == o.JUNCTION and body and body[0] == J_LEVEL and face == OPPOSITE[m.up]:
+        return level_question(m, ctx, body)
     if face != m.fwd:
         return None
     if kind == o.BECOME_HEADLESS:
@@ -217,12 +260,13 @@ class JunctionG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, self.tdir, self.rev, self.nfwd, self.nside)
-        ctx.ask(self.side, o.JUNCTION, (J_ROW1, *frame))
+        nb = self.flags & VERTICAL
+        ctx.ask(self.side, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         ctx.stay_awake()
 
     def _backend(self, ctx, complete: bool, dirty: bool) -> None:
         if self.flags & o.JUNCTION_G and self.phase == B_CLEAR:  # the old section is gone
-            self.flags = o.initial_flags(0)
+            self.flags = o.initial_flags(self.flags & VERTICAL)
             self.fwd, self.side = self.nfwd, self.nside
             self.status = o.BACKEND
             self.phase = B_WAIT
@@ -268,17 +312,22 @@ def child_question(c, ctx, face: int, body: tuple):
     tag = body[0]
     if tag == J_AHEAD:
         return (1,)
+    if tag == J_LEVEL:
+        return level_relay(c, ctx, face, body)
+    if tag == J_BELOW:
+        return (1, c.status) if c.child == o.LCHILD1 and face == c.outward() else None
     if tag == J_FREE and c.child == o.LCHILD1:
         ctx.become(Free(rev=c.rev))
         return ()
     if len(body) < 6:
         return None
-    _, count, turn, rev, nfwd, nside = body
+    _, count, turn, rev, nfwd, nside = body[:6]
+    nb = body[6] if len(body) > 6 else 0  # the new row 1's tunnels above and below
     if (tag == J_SHARED and c.fwd == nfwd) or (tag == J_DUAL and isinstance(c, DualChild)):
         return ()  # told again (the reply was lost): it has its junction role already
     if tag == J_ROW1 and c.child == o.LCHILD2 and face == c.to_main():
         status = o.TRUE_FRONT if nfwd == c.side else o.MIDDLE  # left: the front; right: behind it
-        ctx.become(Puller(c.fwd, c.side, c.up, rev, count, nfwd, nside, status))
+        ctx.become(Puller(c.fwd, c.side, c.up, rev, count, nfwd, nside, status, nb))
         return ()
     if tag == J_DUAL and c.child == o.LCHILD1 and face == c.to_main():
         # (Its own frame may be the new one already: R0's INIT-LCHILD can come first.)
@@ -291,6 +340,73 @@ def child_question(c, ctx, face: int, body: tuple):
         ctx.become(LChild2(o.TRUE_FRONT, nfwd, nside, c.up, rev))
         return ()
     return None
+
+
+# -- stacked tunnels: the bottom decides the slice, the level above follows -------------------
+def ask_level(m: LMain, ctx) -> bool:
+    """The bottom's alt-frontend ``Y`` with a turn pending and a tunnel above: ask it (through
+    ``Y``'s L-child-1) to turn at the same slice.  An alt-frontend above expecting the turn: wait
+    for the bottom's word, or until the L-group below it has passed.  True while waiting."""
+    if m.phase == T_AGREED or m.phase == T_PASS:
+        return False
+    if m.flags & o.HAS_ABOVE:
+        if not ctx.asking(m.up, o.JUNCTION):
+            ctx.ask(m.up, o.JUNCTION, (J_LEVEL, *m.pending, m.rev))
+        return True
+    if m.flags & o.HAS_BELOW:
+        # A level above expecting the turn: it does not take the front from the L-group behind
+        # before the bottom has told it to turn here, or has itself passed this slice.
+        down = OPPOSITE[m.up]
+        if not ctx.asking(down, o.JUNCTION):
+            ctx.ask(down, o.JUNCTION, (J_BELOW,))
+        ctx.stay_awake()
+        return True
+    return False
+
+
+def level_relay(c, ctx, face: int, body: tuple):
+    """``Y``'s L-child-1: pass J_LEVEL on to the L-main above, and give its answer."""
+    if face != c.to_main() or c.child != o.LCHILD1:
+        return None
+    state = c.relaying >> _LEVEL_SHIFT & 3
+    if state >= 2:
+        return (1 if state == 2 else 0,)
+    out = c.outward()
+    if not ctx.touching(out):
+        return None  # nobody above yet: the level above has not reached this slice
+    if not ctx.asking(out, o.JUNCTION):
+        ctx.ask(out, o.JUNCTION, body)
+    c.relaying |= 1 << _LEVEL_SHIFT
+    return None
+
+
+def level_reply(c, ctx, face: int, body: tuple) -> None:
+    """The answer from above to a relayed J_LEVEL."""
+    if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
+        c.relaying = c.relaying & ~(3 << _LEVEL_SHIFT) | (2 if body[0] == 1 else 3) << _LEVEL_SHIFT
+
+
+def level_question(m: LMain, ctx, body: tuple):
+    """The L-main above ``Y`` (its column's next level at the same slice): turn here too, if it
+    is an alt-frontend that has not yet asked to take the front (then nothing has been pushed
+    out of its path space and the L-group behind it can still hold); else it has passed."""
+    _, count, turn, rev = body
+    if m.status == o.ALT_FRONT and m.phase == T_AGREED:
+        return (1,)
+    if rev != m.rev or m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+        return (0,)
+    if (
+        m.status == o.ALT_FRONT
+        and m.phase == 0
+        and (m.pending is None or m.pending == (count, turn))
+        and count == m.turn + 1
+        and not ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)
+    ):
+        m.pending = (count, turn)
+        m.phase = T_AGREED
+        ctx.stay_awake()
+        return (1,)
+    return (0,)
 
 
 class Puller(LMain):
@@ -312,8 +428,9 @@ class Puller(LMain):
         nfwd: int,
         nside: int,
         status: int = o.TRUE_FRONT,
+        nb: int = 0,
     ) -> None:
-        LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(0), False, rev)
+        LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(nb), False, rev)
         self.turn = count
         self.ofwd = ofwd
         self.oside = oside
@@ -388,7 +505,8 @@ class RightG(LMain):
     name = "lmain"
 
     def __init__(self, m: LMain, nfwd: int, count: int, turn: int) -> None:
-        LMain.__init__(self, nfwd, m.fwd, m.up, o.TRUE_FRONT, o.initial_flags(0), False, m.rev)
+        nb = m.flags & VERTICAL
+        LMain.__init__(self, nfwd, m.fwd, m.up, o.TRUE_FRONT, o.initial_flags(nb), False, m.rev)
         self.turn = count
         self.ofwd, self.oside = m.fwd, m.side
         self.gstat = o.MIDDLE
@@ -396,8 +514,9 @@ class RightG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, 0, self.rev, self.fwd, self.side)
+        nb = self.flags & VERTICAL
         ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
-        ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame))
+        ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         LMain.on_start(self, ctx)
 
     def _g_back(self) -> bool:

@@ -130,9 +130,9 @@ class Controller:
         """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
-        if kind != REVERSE and len(self.tunnels) != 1:
+        if kind != REVERSE and (len({t[0] for t in self.tunnels}) != 1 or len(self.tunnels) > 2):
             raise ControlError(
-                f"{kind}: turns are built for a robot one tunnel wide only so far "
+                f"{kind}: turns are built for a robot one tunnel wide and one or two high only "
                 f"(this one has {len(self.tunnels)} tunnels)"
             )
         if self.turns or (kind != REVERSE and self.reversals):

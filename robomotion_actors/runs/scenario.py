@@ -32,7 +32,7 @@
     repeat_every = 1          # steps between repeats, until every tunnel acknowledged
 
     [[control]]               # requests, sent in order, one at a time
-    request = "reverse"       # reverse | turn-left | turn-right (turns: one tunnel wide)
+    request = "reverse"       # reverse | turn-left | turn-right (turns: [a, 2, 2], [a, 2, 4])
     at = 40                   # at this step, or: at_distance = 2.5 (units travelled)
 
     [[route]]                 # instead of run.goal: legs travelled in order (runs/route.py)
@@ -482,10 +482,10 @@ class Scenario(_Table):
         if not turns:
             return self
         sides = self.world.sides if self.world.shape == "box" else None
-        if sides is None or tuple(sides[1:]) != (2, 2):
+        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4)):
             raise ValueError(
-                "control: turns are built for a robot one tunnel wide only so far "
-                '(shape = "box", sides = [a, 2, 2])'
+                "control: turns are built for a robot one tunnel wide and one or two high only "
+                '(shape = "box", sides = [a, 2, 2] or [a, 2, 4])'
             )
         if len(self.control) > 1:
             raise ValueError("control: a turn is built only as the one request of a run so far")
