@@ -51,3 +51,27 @@ def test_a_bad_control_request_is_one_line_and_exit_2(args, message):
     result = runner.invoke(app, ["control", *args])
     assert result.exit_code == 2
     assert message in result.output and "Traceback" not in result.output
+
+
+def test_a_live_turn_of_two_stacked_tunnels_reaches_the_end_of_its_route(tmp_path):
+    """A box 8 x 2 x 4 (two tunnels stacked) on the wall clock, told to turn left as soon as it
+    starts: both tunnels acknowledge, every step is clean, and the robot goes 3 units along +x,
+    then 4 along +y."""
+    scenario = tmp_path / "stacked.toml"
+    scenario.write_text(
+        '[world]\nshape = "box"\nsides = [8, 2, 4]\n[run]\nseed = 1\n'
+        '[[route]]\ndirection = "+x"\nlength = 3\n[[route]]\ndirection = "+y"\nlength = 4\n'
+    )
+    result = runner.invoke(
+        app,
+        [
+            "control", "turn", "left", str(scenario), "--after", "0", "--seconds-per-step",
+            "0.002", "--max-steps", "1500", "--json",
+        ],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    m = json.loads(result.output)
+    [record] = m["control"]
+    assert record["request"] == "turn-left" and record["acknowledged"] is not None
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
