@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from robomotion_actors.checks.goal import ScenarioUnreadable, expectations
 from robomotion_actors.output.files import atomic_path
 from robomotion_actors.output.render import AZIM, ELEV, load_replay, render_html, render_png
 from robomotion_actors.output.trace import TraceError
@@ -53,6 +54,14 @@ def render(
         fail(f"{path}: cannot read: {e.strerror or e}")
     except MemoryError:
         fail(f"not a valid trace: {path}: too large to draw in this machine's memory")
+    scenario = replay.header.get("scenario")
+    try:  # the distance as the run measured it (along its route); else SPEC 7's mean x
+        expect = expectations(scenario if isinstance(scenario, dict) else {}, replay.n)
+    except ScenarioUnreadable:
+        pass
+    else:
+        start = replay.cells
+        replay.measure(expect.tracker(sum(c[0] for c in start), sum(c[1] for c in start)))
     if step is not None and step > replay.last:
         fail(f"--step: the trace ends at step {replay.last}, got {step}")
     if png is None:

@@ -78,6 +78,11 @@ class Replay:
     events: list[Event]
     last: int  # the trace's final step: the end record's, else the last event's
     header: dict[str, Any]
+    # the run's own measure of how far it has come, once :meth:`measure` has been given one:
+    # per event step, the distance travelled and the index of the route's current leg
+    measured: dict[int, tuple[float, int]] | None = None
+    measured_goal: int | None = None
+    leg_starts: list[tuple[float, float]] = field(default_factory=list)  # measured, x y
 
     @property
     def n(self) -> int:
@@ -85,9 +90,82 @@ class Replay:
 
     @property
     def goal(self) -> int | None:
-        """The goal distance, from the header's scenario (if it says)."""
+        """The goal distance: the measure's (a route's: the sum of its legs), else the
+        header's ``run.goal`` (if it says)."""
+        if self.measured is not None:
+            return self.measured_goal
         goal = self._scenario("run").get("goal")
         return goal if isinstance(goal, int) and not isinstance(goal, bool) else None
+
+    @property
+    def route(self) -> list[tuple[str, int]]:
+        """The route's legs ``(direction, length)`` from the header's scenario, in order;
+        empty without a route (or one this picture cannot read: it is drawn without)."""
+        s = self.header.get("scenario")
+        legs = s.get("route") if isinstance(s, dict) else None
+        if not isinstance(legs, list):
+            return []
+        out = []
+        for leg in legs:
+            d = leg.get("direction") if isinstance(leg, dict) else None
+            length = leg.get("length") if isinstance(leg, dict) else None
+            if d not in _LEG_VECTORS or not isinstance(length, int) or isinstance(length, bool):
+                return []
+            out.append((d, length))
+        return out
+
+    def measure(self, tracker: Any) -> None:
+        """Measure the run step by step with ``tracker``, the run's own measure of distance
+        (``checks.goal``'s: ``see(t, sum_x, sum_y)``, then ``distance`` and ``done``, the
+        legs done so far), fed the sums of the modules' ``x`` and ``y`` after each step."""
+        sx = sum(c[0] for c in self.cells)
+        sy = sum(c[1] for c in self.cells)
+        measured: dict[int, tuple[float, int]] = {}
+        legs = max(1, len(self.route))
+        starts = [(sx / self.n + 0.5, sy / self.n + 0.5)]  # where each leg began
+        for e in self.events:
+            for _, d in e.moves:
+                sx += d[0]
+                sy += d[1]
+            tracker.see(e.t, sx, sy)
+            measured[e.t] = (tracker.distance, min(len(tracker.done), legs - 1))
+            if len(starts) <= len(tracker.done) < legs:
+                starts.append((sx / self.n + 0.5, sy / self.n + 0.5))
+        self.measured = measured
+        self.leg_starts = starts
+        self.measured_goal = tracker.expect.goal
+
+    def progress(self, step: int) -> tuple[float, int] | None:
+        """The measured distance and current leg at the end of ``step`` (``None``: not
+        measured); steps without an event keep the last one's."""
+        if self.measured is None:
+            return None
+        best: tuple[float, int] = (0.0, 0)
+        for e in self.events:
+            if e.t > step:
+                break
+            best = self.measured[e.t]
+        return best
+
+    def route_path(self) -> list[tuple[float, float]]:
+        """The route drawn on the ground, as the run measures it: each leg from the centre of
+        mass at which it began (leg 1: step 0's; measured, where :meth:`measure` saw it
+        begin) and its length along its direction; a ``+x`` leg from ``x`` to ``x + 8``
+        then a ``+y`` leg from where the first was done.  Empty without a route."""
+        legs = self.route
+        if not legs:
+            return []
+        path = []
+        x = sum(c[0] for c in self.cells) / self.n + 0.5
+        y = sum(c[1] for c in self.cells) / self.n + 0.5
+        for i, (d, length) in enumerate(legs):
+            if i < len(self.leg_starts):
+                x, y = self.leg_starts[i]
+            path.append((x, y))
+            vx, vy = _LEG_VECTORS[d]
+            x, y = x + vx * length, y + vy * length
+            path.append((x, y))
+        return path
 
     def _scenario(self, table: str) -> dict[str, Any]:
         """A table of the header's scenario; empty if the header has none."""
@@ -133,9 +211,16 @@ class Replay:
             used.update(new for _, _, new in e.roles)
         return sorted(used)
 
-    def distance(self, cells: Sequence[Cell]) -> float:
-        """The distance travelled by ``cells`` since step 0 (SPEC 7)."""
+    def distance(self, cells: Sequence[Cell], step: int | None = None) -> float:
+        """The distance travelled by ``cells`` since step 0: the measure's at ``step`` if
+        there is one (along a route), else SPEC 7's (the mean ``x`` gained)."""
+        progress = None if step is None else self.progress(step)
+        if progress is not None:
+            return progress[0]
         return (sum(c[0] for c in cells) - sum(c[0] for c in self.cells)) / self.n
+
+
+_LEG_VECTORS = {"+x": (1, 0), "-x": (-1, 0), "+y": (0, 1), "-y": (0, -1)}
 
 
 def load_replay(path: str | os.PathLike[str]) -> Replay:
@@ -264,18 +349,29 @@ def render_png(
     start = [min(c[0] for c in replay.cells), max(c[0] + 1 for c in replay.cells)]
     # the ground: from behind the start to beyond the goal, wider than the robot (with a
     # strip in front of it for the arrow)
-    ground = (
-        min(lo[0], start[0]) - 1,
-        max(hi[0], start[1] + (replay.goal or 0)) + 1,
-        lo[1] - 2,
-        hi[1] + 1,
-    )
+    way_points = replay.route_path()
+    if way_points:  # a route: the ground covers the robot and the whole route
+        ground = (
+            int(min(lo[0], *(p[0] for p in way_points))) - 2,
+            int(max(hi[0], *(p[0] for p in way_points))) + 2,
+            int(min(lo[1], *(p[1] for p in way_points))) - 2,
+            int(max(hi[1], *(p[1] for p in way_points))) + 2,
+        )
+    else:
+        ground = (
+            min(lo[0], start[0]) - 1,
+            max(hi[0], start[1] + (replay.goal or 0)) + 1,
+            lo[1] - 2,
+            hi[1] + 1,
+        )
 
     fig = plt.figure(figsize=(9.6, 7.0))
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d", computed_zorder=False)
     ax.set_axis_off()
     _draw_ground(ax, ground)
-    if replay.goal is not None:
+    if way_points:
+        _draw_route(ax, way_points, ground)
+    elif replay.goal is not None:
         g = (start[0] + replay.goal, start[1] + replay.goal)
         _draw_goal(ax, g, (min(c[1] for c in replay.cells), max(c[1] + 1 for c in replay.cells)))
     polygons, colours = _exposed_faces(cells, roles, replay.role_names)
@@ -283,7 +379,9 @@ def render_png(
     faces.set_facecolor([c for c, _ in colours])
     faces.set_edgecolor([e for _, e in colours])
     ax.add_collection3d(faces)
-    _arrow(ax, (lo[0] + hi[0]) / 2 - 1.5, lo[1] - 1.0)
+    progress = replay.progress(t)
+    heading = replay.route[progress[1] if progress else 0][0] if way_points else "+x"
+    _arrow(ax, (lo[0] + hi[0]) / 2 - 1.5, lo[1] - 1.0, heading)
 
     x0, x1, y0, y1 = ground
     ax.set_xlim(x0, x1)
@@ -298,8 +396,13 @@ def render_png(
     corners += [(x, y, hi[2]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])]
     _fit(fig, ax, corners, (0.02, 0.08, 0.98, 0.87))
 
-    distance = replay.distance(cells)
+    distance = replay.distance(cells, t)
     goal = f" of {replay.goal}" if replay.goal is not None else ""
+    if way_points:
+        legs = ", ".join(f"{d} {length}" for d, length in replay.route)
+        way = f"route {legs}; now along {heading}"
+    else:
+        way = "goal along +x"
     fig.text(
         0.5,
         0.955,
@@ -312,7 +415,7 @@ def render_png(
     fig.text(
         0.5,
         0.915,
-        f"Robomotion, {replay.describe()}, {replay.n} modules; travelling along +x",
+        f"Robomotion, {replay.describe()}, {replay.n} modules; {way}",
         ha="center",
         va="center",
         fontsize=10,
@@ -352,10 +455,34 @@ def _draw_goal(ax: Any, xs: tuple[int, int], ys: tuple[int, int]) -> None:
     ax.text(x1 - 0.5, y0 - 0.5, 0, "goal", fontsize=8, color="#6b6252", ha="center", zorder=1)
 
 
-def _arrow(ax: Any, x: float, y: float) -> None:
-    """An arrow on the ground at ``(x, y)``, pointing along +x."""
-    ax.quiver(x, y, 0, 3, 0, 0, color="#333333", arrow_length_ratio=0.3, linewidth=1.5, zorder=3)
-    ax.text(x + 3.4, y, 0, "+x", fontsize=9, color="#333333", zorder=3, va="center")
+def _draw_route(
+    ax: Any, path: list[tuple[float, float]], ground: tuple[int, int, int, int]
+) -> None:
+    """The route as a dashed line on the ground, and the goal as a line across the last leg
+    (the last leg is done when the centre of mass crosses it, wherever it is across)."""
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    segments = [[(*path[i], 0), (*path[i + 1], 0)] for i in range(0, len(path) - 1, 2)]
+    segments += [[(*path[i], 0), (*path[i + 1], 0)] for i in range(1, len(path) - 1, 2)]
+    ax.add_collection3d(
+        Line3DCollection(segments, colors="#8a7f6a", linewidths=1.2, linestyles="--", zorder=1)
+    )
+    ax0, (gx, gy) = path[-2][0], path[-1]
+    x0, x1, y0, y1 = ground
+    across = [(x0, gy, 0), (x1, gy, 0)] if ax0 == gx else [(gx, y0, 0), (gx, y1, 0)]
+    ax.add_collection3d(Line3DCollection([across], colors="#6b6252", linewidths=1.6, zorder=1))
+    ax.text(gx + 0.4, gy + 0.4, 0, "goal", fontsize=8, color="#6b6252", ha="center", zorder=1)
+
+
+def _arrow(ax: Any, x: float, y: float, heading: str = "+x") -> None:
+    """An arrow on the ground at ``(x, y)``, pointing along ``heading`` (``+x``, ``-y``, ...)."""
+    vx, vy = _LEG_VECTORS[heading]
+    ax.quiver(
+        x, y, 0, 3 * vx, 3 * vy, 0, color="#333333", arrow_length_ratio=0.3, linewidth=1.5,
+        zorder=3,
+    )  # fmt: skip
+    ax.text(x + 3.4 * vx, y + 3.4 * vy, 0, heading, fontsize=9, color="#333333", zorder=3,
+            va="center")  # fmt: skip
 
 
 def _fit(fig: Any, ax: Any, points: Sequence[Cell], rect: tuple[float, ...]) -> None:
@@ -459,6 +586,7 @@ def html_data(replay: Replay, step: int | None = None) -> dict[str, Any]:
         moves = [mid * 27 + (d[0] + 1) * 9 + (d[1] + 1) * 3 + (d[2] + 1) for mid, d in e.moves]
         roles = [v for change in e.roles for v in change]
         events.append([e.t, moves, roles])
+    path = replay.route_path()
     return {
         "title": f"Robomotion, {replay.describe()}, {replay.n} modules",
         "n": replay.n,
@@ -471,6 +599,12 @@ def html_data(replay: Replay, step: int | None = None) -> dict[str, Any]:
         "lgroup": [r in ("lmain", "lchild1", "lchild2") for r in replay.role_names],
         "init": init,
         "events": events,
+        # the route on the ground, and the measured distance after each event (None: the
+        # page measures SPEC 7's mean x gained itself)
+        "path": [[round(x, 4), round(y, 4)] for x, y in path],
+        "dist": None
+        if replay.measured is None
+        else [round(replay.measured[e.t][0], 4) for e in replay.events],
     }
 
 
@@ -562,7 +696,8 @@ function goTo(step) {
   t = step;
   document.getElementById("slider").value = step;
   document.getElementById("t").textContent = step;
-  document.getElementById("dist").textContent = ((sumX - sumX0) / n).toFixed(2);
+  document.getElementById("dist").textContent = (D.dist === null
+    ? (sumX - sumX0) / n : applied ? D.dist[applied - 1] : 0).toFixed(2);
   draw();
 }
 
@@ -596,7 +731,11 @@ for (let i = 0; i < n; i++) {
   y0 = Math.min(y0, pos[3 * i + 1]); y1 = Math.max(y1, pos[3 * i + 1]);
   zTop = Math.max(zTop, pos[3 * i + 2]);
 }
-let tx0 = x0, tx1 = x1 + (D.goal || 0), ty0 = y0, ty1 = y1;
+let tx0 = x0, tx1 = x1 + (D.path.length ? 0 : D.goal || 0), ty0 = y0, ty1 = y1;
+for (const [rx, ry] of D.path) {  // a route: the ground covers all of it
+  tx0 = Math.min(tx0, Math.floor(rx)); tx1 = Math.max(tx1, Math.floor(rx));
+  ty0 = Math.min(ty0, Math.floor(ry)); ty1 = Math.max(ty1, Math.floor(ry));
+}
 {
   const p = Int32Array.from(pos);
   for (const e of D.events) for (const code of e[1]) {
@@ -610,7 +749,10 @@ let tx0 = x0, tx1 = x1 + (D.goal || 0), ty0 = y0, ty1 = y1;
 const gx0 = tx0 - 1, gx1 = tx1 + 2, gy0 = ty0 - 1, gy1 = ty1 + 2;
 // the frame follows the robot: centred on its bounding box at the step shown, as large as
 // the robot at the start with its way to the goal (so the zoom stays put while it travels)
-const span0 = Math.hypot(x1 - x0 + 3 + (D.goal || 0), y1 - y0 + 3, zTop + 1);
+const span0 = D.path.length
+  ? Math.hypot(Math.min(tx1 - tx0, x1 - x0 + 16) + 3, Math.min(ty1 - ty0, y1 - y0 + 16) + 3,
+               zTop + 1)
+  : Math.hypot(x1 - x0 + 3 + (D.goal || 0), y1 - y0 + 3, zTop + 1);
 function robotCentre() {
   let bx0 = Infinity, bx1 = -Infinity, by0 = Infinity, by1 = -Infinity;
   for (let i = 0; i < n; i++) {
@@ -653,6 +795,18 @@ function draw() {
     ctx.moveTo(px([gx0, y, 0]), py([gx0, y, 0])); ctx.lineTo(px([gx1, y, 0]), py([gx1, y, 0]));
   }
   ctx.stroke();
+  if (D.path.length) {  // the route, dashed, to the goal
+    ctx.strokeStyle = "#8a7f6a"; ctx.lineWidth = 1.5; ctx.setLineDash([6, 4]); ctx.beginPath();
+    D.path.forEach(([x, y], k) => k ? ctx.lineTo(px([x, y, 0]), py([x, y, 0]))
+                                    : ctx.moveTo(px([x, y, 0]), py([x, y, 0])));
+    ctx.stroke(); ctx.setLineDash([]);
+    // the goal: a line across the last leg (done when the centre of mass crosses it)
+    const [ax0] = D.path[D.path.length - 2], [gx, gy] = D.path[D.path.length - 1];
+    const across = ax0 === gx ? [[gx0, gy, 0], [gx1, gy, 0]] : [[gx, gy0, 0], [gx, gy1, 0]];
+    ctx.strokeStyle = "#6b6252"; ctx.lineWidth = 2; ctx.beginPath();
+    ctx.moveTo(px(across[0]), py(across[0])); ctx.lineTo(px(across[1]), py(across[1]));
+    ctx.stroke();
+  }
   // the modules shown, far to near; a face against another shown module is not drawn
   const showL = document.getElementById("lgroups").checked;
   const shown = [], occ = new Set();
