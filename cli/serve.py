@@ -122,6 +122,9 @@ def authority(
         write_json_atomically(result, doc)
     else:
         typer.echo(one_line_json(doc))
+    refused = fabric.get("live_control_requests", {}).get("refused", [])
+    if refused:  # said where the one running it sees it, not only in the result
+        typer.echo(f"robomotion: {len(refused)} live request(s) not taken: {refused[0]}", err=True)
     from robomotion_actors.runs.sim import succeeded
 
     if not succeeded(outcome.metrics):  # the rule of robomotion run (a baseline's too)

@@ -1066,3 +1066,72 @@ def test_the_zenoh_table_and_a_json5_config_file_are_validated(tmp_path):
     conf_file.write_text("{ not json5 at all")
     with pytest.raises(FabricError, match="zenoh config"):
         session_config(config_file=str(conf_file))
+
+
+def test_a_live_request_to_a_synchronous_authority_is_refused_and_said_why(tmp_path):
+    """A synchronous run takes requests from its scenario only (it runs the same for the
+    same seed): a live request sent to it is not acted on, and the authority counts it,
+    says why in its result and on its standard error, and the run goes on to its goal."""
+    run_id = new_run_id()
+    s = tmp_path / "sync.toml"
+    s.write_text(f'[world]\nsize = 6\n[run]\nmodel = "synchronous"\nseed = 1\ngoal = 30\n'
+                 f'[zenoh]\nrun_id = "{run_id}"\n')  # fmt: skip
+    endpoint, secret, procs = start_services(tmp_path, run_id, 2, size=6, scenario=s)
+    try:
+        wait_for_round(endpoint, run_id, bytes.fromhex(secret), 3)
+        sent = subprocess.run(
+            [*CLI, "control", "reverse", "--run-id", run_id, "--connect", endpoint, "--after", "0"],
+            capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT,
+            env={**os.environ, KEY_ENV: secret},
+        )  # fmt: skip
+        assert sent.returncode == 0, sent.stderr
+        out = reap(procs, run_id)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        assert_nothing_left(run_id)
+    code, err = out["authority"]
+    assert code == 0, err
+    assert "live request(s) not taken: a synchronous run takes requests from its scenario" in err
+    doc = json.loads((tmp_path / "result.json").read_text())
+    live = doc["zenoh"]["live_control_requests"]
+    assert live["queued"] == 0 and len(live["refused"]) == 1
+    assert doc["metrics"]["control"] == [] and doc["metrics"]["reached"]
+
+
+def test_ctrl_c_stops_robomotion_control_over_zenoh_and_every_process_it_started(tmp_path):
+    """SIGINT to robomotion control reverse --transport zenoh mid-run (the run started by
+    the command, its request sender live): exit 130 with one line, and no process of the
+    run is left (authority, hosts, the sender's session closed)."""
+    run_id = new_run_id()
+    port = free_port()
+    (tmp_path / "key").write_text(secrets.token_hex(32))
+    s = tmp_path / "wall.toml"
+    s.write_text(
+        f'[world]\nsize = 8\n[run]\nmodel = "wallclock"\nseed = 1\ngoal = 40\n'
+        f"[runtime]\nseconds_per_step = 0.01\n"
+        f'[zenoh]\nrun_id = "{run_id}"\nlisten = ["tcp/127.0.0.1:{port}"]\n'
+        f'key_file = "{tmp_path / "key"}"\n'
+    )  # fmt: skip
+    p = subprocess.Popen(
+        [*CLI, "control", "reverse", str(s), "--transport", "zenoh", "--hosts", "2",
+         "--after", "0.2", "--every", "0.3", "--times", "5", "--json"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        secret = hashlib.sha256((tmp_path / "key").read_bytes().strip()).digest()
+        wait_for_round(f"tcp/127.0.0.1:{port}", run_id, secret, 20)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=15)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+        assert_nothing_left(run_id)
+    assert p.returncode == 130, err
+    assert [x for x in err.splitlines() if x.strip()] == [
+        "robomotion: interrupted; no results written"
+    ]
+    assert out == ""

@@ -26,6 +26,7 @@ from ..runs.scenario import Scenario
 from ..runs.sim import Outcome, Simulation, peak_rss_bytes
 from ..transport.zenoh import (
     BYE,
+    CONTROL,
     COUNTS,
     FINAL,
     GO,
@@ -41,7 +42,14 @@ from .fabric import Node
 from .shard import recording, run_counters
 
 AUTHORITY = "authority"
+CONTROLLER = "control"  # the fabric name of a robomotion control process
 FABRIC_MODELS = ("synchronous", "wallclock")
+# What a synchronous run says of a live request (it runs the same for the same seed, so it
+# takes requests from its scenario's [[control]] only).
+LIVE_REFUSED = (
+    "a synchronous run takes requests from its scenario's [[control]] only; live requests "
+    'are for wall-clock runs (run.model = "wallclock")'
+)
 
 
 def host_name(i: int) -> str:
@@ -85,6 +93,7 @@ class FabricRuntime:
         self.controller_inbox: list[tuple[int, int, tuple]] = []  # (module, kind, body)
         self._casts: list[tuple[int, tuple, list[int] | None]] = []  # for the next GO
         self._heal = False  # tell the hosts, with the next GO, that the faults stopped
+        self.control_requests: dict[str, Any] = {"queued": 0, "refused": []}
 
     def heal(self) -> None:
         """The faults stop from now on (``run.heal_at``): here (the move durations the
@@ -152,6 +161,8 @@ class FabricRuntime:
         while len(got) < len(self.hosts):
             sender, k, payload = node.recv()  # type: ignore[misc]
             if sender not in self._counts:
+                if k == CONTROL and sender == CONTROLLER:  # counted and said why, not taken
+                    self.control_requests["refused"].append(LIVE_REFUSED)
                 continue
             if k != kind or type(payload) is not tuple or not payload or payload[0] != t:
                 raise FabricError(
@@ -204,7 +215,7 @@ class FabricRuntime:
 
     def figures(self) -> dict[str, Any]:
         """Figures of this kind of run for the result's ``zenoh`` object."""
-        return {}
+        return {"live_control_requests": self.control_requests}
 
     def stop(self) -> dict[str, Any]:
         """Tell every host to stop; their final reports by host name."""

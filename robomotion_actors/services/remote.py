@@ -15,9 +15,8 @@ import time
 from typing import Any
 
 from ..transport.zenoh import CONTROL, FabricError
-from .authority import AUTHORITY
+from .authority import AUTHORITY, CONTROLLER
 from .fabric import Node
-from .wallclock import CONTROLLER
 
 
 class RequestSender:

@@ -47,10 +47,9 @@ from ..transport.zenoh import (
     pack_mail,
     unpack_mail,
 )
-from .authority import AUTHORITY, FabricRuntime, host_name
+from .authority import AUTHORITY, CONTROLLER, FabricRuntime, host_name
 from .shard import run_counters, shard_of
 
-CONTROLLER = "control"  # the fabric name of a robomotion control process
 BEGIN, END, CAST, HEAL = -1, -2, -3, -4  # markers in a step's events
 STALE_VIEW = "stale view: the neighbourhood changed since the host saw it"
 # A module's questions to the authority: on a "face" of their own (not a lattice face,
@@ -390,7 +389,6 @@ class WallFabricRuntime(FabricRuntime):
         self._changed_at: dict[int, int] = {}  # cell -> the latest step it changed in
         self.host_of = shard_of(self.world.pos, len(self.hosts))
         self.desk = MoveDesk(self)
-        self.control_requests: dict[str, Any] = {"queued": 0, "refused": []}
 
     def heal(self) -> None:
         FabricRuntime.heal(self)
