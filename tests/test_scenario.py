@@ -237,3 +237,12 @@ async def test_a_scenario_runs_to_its_goal() -> None:
     assert outcome.metrics["reached"] is True
     assert outcome.metrics["violations"] == 0
     assert outcome.deadlock is None
+
+
+def test_every_message_lost_is_refused_unless_the_faults_heal() -> None:
+    """drop = 1 alone can never move the robot: refused, naming both keys; with run.heal_at
+    it is a blackout that ends (the soak's safety phase, or an experiment), and accepted."""
+    err = error_of({"faults": {"drop": 1.0}})
+    assert "faults: drop = 1 loses every message and run.heal_at = 0 never ends it" in err
+    s = Scenario.from_dict({"faults": {"drop": 1.0}, "run": {"heal_at": 20}}, "s.toml")
+    assert s.faults.drop == 1.0 and s.run.heal_at == 20

@@ -1135,3 +1135,28 @@ def test_ctrl_c_stops_robomotion_control_over_zenoh_and_every_process_it_started
         "robomotion: interrupted; no results written"
     ]
     assert out == ""
+
+
+def test_a_wall_clock_blackout_over_zenoh_heals_and_the_robot_then_reaches_its_goal(tmp_path):
+    """Every message lost until run.heal_at = 30, in the wall-clock model over 2 hosts: no
+    module moves before the faults stop, on the authority and on every host, then the cube
+    reaches its goal with no violation, and its trace passes robomotion trace verify."""
+    run_id = new_run_id()
+    s = tmp_path / "blackout.toml"
+    s.write_text(
+        f'[world]\nsize = 6\n[run]\nmodel = "wallclock"\nseed = 1\ngoal = 3\nmax_steps = 3000\n'
+        f"heal_at = 30\n[runtime]\nseconds_per_step = 0.01\n[faults]\ndrop = 1.0\n"
+        f'[zenoh]\nrun_id = "{run_id}"\n'
+    )  # fmt: skip
+    trace = tmp_path / "t.jsonl"
+    r = run_cli(["run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(trace),
+                 "--json"], run_id)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout.splitlines()[-1])
+    assert m["reached"] and m["violations"] == 0 and m["messages_dropped"] > 0
+    moved = [rec["t"] for rec in map(json.loads, trace.read_text().splitlines())
+             if rec["type"] == "step" and rec.get("moves")]  # fmt: skip
+    assert moved and min(moved) > 30
+    v = subprocess.run([*CLI, "trace", "verify", str(trace)], capture_output=True, text=True,
+                       timeout=RUN_TIMEOUT, cwd=ROOT)  # fmt: skip
+    assert v.returncode == 0, v.stdout + v.stderr

@@ -328,8 +328,7 @@ class FaultsConfig(_Table):
 
     @model_validator(mode="after")
     def _can_progress(self) -> FaultsConfig:
-        if self.drop == 1.0:
-            raise ValueError("drop = 1 loses every message: the robot can never move")
+        # drop = 1 is refused by the scenario unless run.heal_at ends it (a blackout)
         if self.skip_turn == 1.0:
             raise ValueError("skip_turn = 1 skips every turn: the robot can never move")
         if self.pause == 1.0 and self.pause_max > 0:
@@ -467,6 +466,15 @@ class Scenario(_Table):
             if "convex_transitions" not in data:
                 return {**data, "convex_transitions": True}
         return data
+
+    @model_validator(mode="after")
+    def _messages_get_through(self) -> Scenario:
+        if self.faults.drop == 1.0 and not self.run.heal_at:
+            raise ValueError(
+                "faults: drop = 1 loses every message and run.heal_at = 0 never ends it: "
+                "the robot can never move"
+            )
+        return self
 
     @model_validator(mode="after")
     def _one_goal(self) -> Scenario:
