@@ -175,6 +175,45 @@ def test_front_skew_of_side_by_side_tunnels_is_not_a_skew():
     assert FrontSkewMonitor(pos, names).worst == 0
 
 
+def test_front_skew_of_tunnels_along_y_is_measured_along_y():
+    """A robot that has turned: its L-mains in rows of one x, side by side along y.  Floor 1
+    reaching 2 rows further along +y than floor 0 is a skew of 2 (read along y: taken as
+    tunnels along x, each row would be a tunnel of its own and the lead unseen)."""
+    cells = [(5, y, 0) for y in range(4)] + [(5, y, 2) for y in range(6)]
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 2
+
+
+def test_front_skew_of_side_by_side_tunnels_along_y_is_not_a_skew():
+    """Two tunnels along y on the ground (x = 5 and x = 7), one longer: not a skew."""
+    cells = [(5, y, 0) for y in range(4)] + [(7, y, 0) for y in range(7)]
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 0
+
+
+def test_front_skew_follows_a_tunnel_that_turns_from_x_to_y():
+    """Floors 0 and 1 along x to x = 3; then rows along +y from (4, 0) on both floors, floor 1
+    running two rows ahead of floor 0: the skew is seen as the rows are added, and an L-main
+    that gains a neighbour along y moves to the tunnel along y."""
+    cells = [(x, 0, z) for x in range(4) for z in (0, 2)]
+    pos, names = lmains(cells)
+    monitor = FrontSkewMonitor(pos, names)
+    assert monitor.now == 0
+    new = [(4, y, 0) for y in range(3)] + [(4, y, 2) for y in range(5)]
+    ids = []
+    for c in new:
+        pos.append(pack(*c))
+        names.append("free")
+        ids.append(len(pos) - 1)
+    monitor = FrontSkewMonitor(pos, names)  # built with the new ones not yet L-mains
+    for mid in ids:
+        monitor.update([(mid, "lmain")])
+    assert monitor.now == 2
+    for mid in ids[3:][::-1][:2]:  # floor 1's two leading rows leave
+        monitor.update([(mid, "free")])
+    assert monitor.now == 0 and monitor.worst == 2
+
+
 TALL_PAUSES = Faults(pause=0.1, pause_max=30)
 
 

@@ -309,12 +309,19 @@ def start_services(tmp_path: Path, run_id: str, hosts: int, *, size: int, late: 
     for i in range(start_hosts if start_hosts is not None else hosts):
         if late and i == hosts - 1:
             time.sleep(late)
-        procs[f"h{i + 1}"] = subprocess.Popen(
-            [*CLI, "serve", "host", "--shard", f"{i + 1}/{hosts}", "--connect", endpoint,
-             "--listen", "tcp/127.0.0.1:0", *common],
-            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
+        procs[f"h{i + 1}"] = start_host(endpoint, secret, run_id, i, hosts, join_timeout)
     return endpoint, secret, procs
+
+
+def start_host(endpoint: str, secret: str, run_id: str, i: int, hosts: int,
+               join_timeout: float = 10.0) -> subprocess.Popen:  # fmt: skip
+    """Host ``i`` (0-based) of ``hosts`` as a child of the test."""
+    return subprocess.Popen(
+        [*CLI, "serve", "host", "--shard", f"{i + 1}/{hosts}", "--connect", endpoint,
+         "--listen", "tcp/127.0.0.1:0", "--run-id", run_id, "--join-timeout", str(join_timeout)],
+        cwd=ROOT, env={**os.environ, KEY_ENV: secret}, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
 
 
 def reap(procs: dict, run_id: str, timeout: float = RUN_TIMEOUT) -> dict[str, tuple[int, str]]:
@@ -1074,17 +1081,21 @@ def test_a_live_request_to_a_synchronous_authority_is_refused_and_said_why(tmp_p
     says why in its result and on its standard error, and the run goes on to its goal."""
     run_id = new_run_id()
     s = tmp_path / "sync.toml"
-    s.write_text(f'[world]\nsize = 6\n[run]\nmodel = "synchronous"\nseed = 1\ngoal = 30\n'
+    s.write_text(f'[world]\nsize = 6\n[run]\nmodel = "synchronous"\nseed = 1\ngoal = 3\n'
                  f'[zenoh]\nrun_id = "{run_id}"\n')  # fmt: skip
-    endpoint, secret, procs = start_services(tmp_path, run_id, 2, size=6, scenario=s)
+    # the second host is started once the request is sent: the run waits for it, so the
+    # request reaches the authority before the run can end, however loaded the machine
+    endpoint, secret, procs = start_services(
+        tmp_path, run_id, 2, size=6, scenario=s, start_hosts=1, join_timeout=60
+    )
     try:
-        wait_for_round(endpoint, run_id, bytes.fromhex(secret), 3)
         sent = subprocess.run(
             [*CLI, "control", "reverse", "--run-id", run_id, "--connect", endpoint, "--after", "0"],
             capture_output=True, text=True, timeout=RUN_TIMEOUT, cwd=ROOT,
             env={**os.environ, KEY_ENV: secret},
         )  # fmt: skip
         assert sent.returncode == 0, sent.stderr
+        procs["h2"] = start_host(endpoint, secret, run_id, 1, 2, 60)
         out = reap(procs, run_id)
     finally:
         for p in procs.values():
@@ -1099,6 +1110,7 @@ def test_a_live_request_to_a_synchronous_authority_is_refused_and_said_why(tmp_p
     live = doc["zenoh"]["live_control_requests"]
     assert live["queued"] == 0 and len(live["refused"]) == 1
     assert doc["metrics"]["control"] == [] and doc["metrics"]["reached"]
+    assert doc["metrics"]["violations"] == 0
 
 
 def test_ctrl_c_stops_robomotion_control_over_zenoh_and_every_process_it_started(tmp_path):

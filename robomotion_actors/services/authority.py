@@ -109,6 +109,12 @@ class FabricRuntime:
         self._casts.append((int(kind), tuple(body), None if every else [int(m) for m in targets]))
         return 0
 
+    def _not_a_host(self, sender: str, kind: int) -> None:
+        """A frame from a process that is not one of the hosts: a live request from
+        ``robomotion control`` is counted and said why it is not taken; others are ignored."""
+        if kind == CONTROL and sender == CONTROLLER:
+            self.control_requests["refused"].append(LIVE_REFUSED)
+
     # -- joining ---------------------------------------------------------------------------
     def start(self) -> None:
         """Wait for every host (up to the join timeout), send each its set-up,
@@ -129,6 +135,7 @@ class FabricRuntime:
                 )
             sender, kind, payload = frame
             if sender not in self.hosts:
+                self._not_a_host(sender, kind)
                 continue
             if kind == HELLO and sender not in hello:
                 hello.add(sender)
@@ -161,8 +168,7 @@ class FabricRuntime:
         while len(got) < len(self.hosts):
             sender, k, payload = node.recv()  # type: ignore[misc]
             if sender not in self._counts:
-                if k == CONTROL and sender == CONTROLLER:  # counted and said why, not taken
-                    self.control_requests["refused"].append(LIVE_REFUSED)
+                self._not_a_host(sender, k)
                 continue
             if k != kind or type(payload) is not tuple or not payload or payload[0] != t:
                 raise FabricError(
