@@ -72,7 +72,7 @@ def test_drawn_cases_keep_to_the_ranges_of_the_issue() -> None:
         assert 4 <= a <= 12 and 2 <= b <= 12 and 2 <= h <= 12
         assert a % 2 == b % 2 == h % 2 == 0
         assert 0 <= c.drop <= 0.5 and 0 <= c.duplicate <= 0.3 and 0 <= c.skip_turn <= 0.3
-        assert 1 <= c.heal_at <= 30 * c.goal and c.bound > 0
+        assert 1 <= c.heal_at <= 30 * (a - 1) and c.bound > 0  # drawn before any turn
     small = sum(c.modules <= 216 for c in cases)  # no more than a cube of side 6
     assert small > len(cases) / 2
     assert any(max(c.sides) == 12 for c in cases)
@@ -86,7 +86,7 @@ def test_drawn_controller_requests_keep_to_their_ranges() -> None:
     """0 to 3 reversals (most runs 0 or 1) at distinct steps of the safety phase; a
     steered run's reach in (0, 1] and controller loss up to 0.5; an odd number gets
     one more at heal_at + 1; the bound counts the reversals and the steps gone -x."""
-    cases = [draw_case(1, i) for i in range(400)]
+    cases = [c for c in (draw_case(1, i) for i in range(400)) if not c.turn]
     counts = Counter(len(c.reversals) for c in cases)
     assert set(counts) == {0, 1, 2, 3}
     assert counts[0] + counts[1] > 0.7 * len(cases) and counts[0] > counts[1] > counts[3]
@@ -114,10 +114,77 @@ def test_drawing_controller_requests_shifts_no_other_parameter(
     with_requests = [draw_case(7, i) for i in range(60)]
     monkeypatch.setattr(soak, "draw_controller_requests", lambda rng, case: {})
     without = [draw_case(7, i) for i in range(60)]
-    assert all(not c.reversals and c.bound == liveness_bound(c.goal) for c in without)
+    assert all(not c.reversals and c.bound == c.drawn_bound for c in without)
+    assert all(c.bound == liveness_bound(c.goal) for c in without if not c.turn)
     assert any(c.reversals for c in with_requests)
     for a, b in zip(with_requests, without, strict=True):
+        if a.turn:  # a turning run draws its own controller figures, with or without
+            assert a == b
+            continue
         assert replace(a, reversals=(), reach=1.0, controller_drop=0.0, bound=b.bound) == b
+
+
+def test_some_runs_turn_on_an_l_shaped_route() -> None:
+    """About TURN_SHARE of the runs turn: a box one tunnel wide, one or two high, of the
+    drawn length; left and right; after 1 to length / 2 units along +x, then 2 to length
+    along +y or -y; no reversal; the bound adds TURN_COST; the scenario is the route."""
+    cases = [draw_case(1, i) for i in range(400)]
+    turning = [c for c in cases if c.turn]
+    assert 0.08 * len(cases) < len(turning) < 0.25 * len(cases)
+    assert {c.turn for c in turning} == {"left", "right"}
+    assert {c.sides[2] for c in turning} == {2, 4}
+    for c in turning:
+        a = c.sides[0]
+        assert c.sides[1] == 2 and c.reversals == () and c.requests == ()
+        assert 1 <= c.turn_at <= max(1, a // 2) and 2 <= c.leg2 <= a
+        assert c.goal == c.turn_at + c.leg2
+        assert c.bound == liveness_bound(c.goal) + soak.TURN_COST
+        s = c.scenario()
+        way = "+y" if c.turn == "left" else "-y"
+        assert [(leg.direction, leg.length) for leg in s.route] == [
+            ("+x", c.turn_at), (way, c.leg2)
+        ]  # fmt: skip
+        assert [(r.request, r.at_distance) for r in s.control] == [(f"turn-{c.turn}", c.turn_at)]
+    with pytest.raises(ValueError, match="turn: a box a x 2 x 2 or a x 2 x 4"):
+        replace(turning[0], sides=(6, 4, 4))
+
+
+def test_drawing_turns_shifts_no_other_parameter(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Turns come from a stream of their own: without them every run that does not turn is
+    drawn the same, and one that does keeps its model, seed, faults and phases."""
+    with_turns = [draw_case(7, i) for i in range(80)]
+    monkeypatch.setattr(soak, "draw_turn", lambda rng, case: {})
+    without = [draw_case(7, i) for i in range(80)]
+    assert any(c.turn for c in with_turns) and not any(c.turn for c in without)
+    for a, b in zip(with_turns, without, strict=True):
+        if not a.turn:
+            assert a == b
+        else:
+            assert (a.model, a.seed, a.faults() | {"controller_drop": 0}, a.heal_at) == (
+                b.model, b.seed, b.faults() | {"controller_drop": 0}, b.heal_at
+            )  # fmt: skip
+
+
+def test_a_turning_soak_case_is_a_scenario_that_robomotion_run_replays(tmp_path: Path) -> None:
+    """A turning case under faults (and a partial, lossy first broadcast): the soak's run and
+    ``robomotion run`` of its scenario file give the same trace; both legs of the route are
+    done, the turn acknowledged, nothing violated."""
+    case = next(
+        c
+        for c in (draw_case(3, i, max_side=6) for i in range(400))
+        if c.turn and c.drop and c.reach < 1
+    )
+    soak_trace, run_trace = tmp_path / "soak.jsonl", tmp_path / "run.jsonl"
+    got = run_case(case, trace_path=str(soak_trace))
+    assert got.outcome == OK, got.row
+    path = write_scenario(case, tmp_path / "turn.toml")
+    result = runner.invoke(app, ["run", str(path), "--json", "--trace", str(run_trace)])
+    assert result.exit_code == 0, result.output
+    assert trace_hash(soak_trace) == trace_hash(run_trace)
+    m = json.loads(result.stdout.splitlines()[-1])
+    assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
+    assert m["control"][0]["request"] == f"turn-{case.turn}" and m["control"][0]["acknowledged"]
+    assert m["violations"] == 0 and str(m["steps"]) == str(got.row["steps"])
 
 
 def test_controller_requests_depend_only_on_the_soak_seed_and_the_index() -> None:
@@ -256,7 +323,8 @@ def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Pa
     assert all(r["command"] == f"robomotion soak --seed 7 --replay {i}" for i, r in enumerate(rows))
     assert {r["model"] for r in rows} == {"serial", "synchronous", "asynchronous"}
     steered = [r for r in rows if r["requests"]]  # controller requests among them, all reached
-    assert len(steered) >= 10 and all(len(r["requests"].split()) % 2 == 0 for r in steered)
+    assert len(steered) >= 8 and all(len(r["requests"].split()) % 2 == 0 for r in steered)
+    assert [r["turn"] for r in rows if r["turn"]][:2] == ["left at 2, then 3", "right at 1, then 3"]
     assert any(float(r["reach"]) < 1 for r in steered)
     assert any(float(r["controller_drop"]) > 0 for r in steered)
     page = (out / "soak.md").read_text()
@@ -391,7 +459,7 @@ def test_a_replay_stops_at_the_next_step_boundary_on_a_signal(
     """A real Ctrl-C (or SIGTERM) to ``robomotion soak --replay`` of a long run (a
     synchronous cube of 12): it stops at a step boundary long before the end, one
     line, exit 128 + the signal; its trace is whole and marked incomplete at that step."""
-    index = 43
+    index = 12
     case = draw_case(SUITE_SEED, index)
     assert case.modules == 1728 and case.model == "synchronous"
     trace = tmp_path / "t.jsonl"
@@ -434,7 +502,7 @@ def test_a_replay_interrupted_at_any_moment_from_start_up_on_gives_one_line(
     130, one ``robomotion: interrupted (SIGINT) ...`` line."""
     trace = tmp_path / "t.jsonl"
     proc = subprocess.Popen(
-        [*robomotion(), "soak", "--seed", str(SUITE_SEED), "--replay", "43",
+        [*robomotion(), "soak", "--seed", str(SUITE_SEED), "--replay", "12",
          "--trace", str(trace)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip

@@ -27,6 +27,13 @@ fraction of the modules and its copies lost with a drawn ``controller_drop``
 odd number of reversals the soak adds one more at step ``heal_at + 1``, the first
 of the liveness phase, and the liveness bound counts the distance a reversed
 robot may have lost (``liveness_bound``).
+
+Some runs turn (``draw_turn``, a stream of its own, so the other runs keep every
+parameter): a box one tunnel wide and one or two high (``a x 2 x 2``, ``a x 2 x 4``,
+the shapes turns are built for) on an L-shaped route, ``d`` units along +x and then
+``e`` along +y (a left turn) or -y (a right one), the CHANGE-DIRECTION requested
+when the robot has come ``d`` units, in whichever phase that falls; the liveness
+bound adds ``TURN_COST`` for the old section to come round the corner.
 """
 
 from __future__ import annotations
@@ -58,6 +65,9 @@ STEPS_PER_UNIT_FASTEST = 8  # no run goes faster (fault-free at best: 9 steps a 
 STEPS_PER_UNIT_LIVENESS = 40  # a fault-free robot needs 10.6 to 23.3 steps a unit
 SETTLE = 200  # steps for what the healed faults leave to settle
 REVERSAL_COST = 100  # steps a reversal may take to turn the robot round
+TURN_SHARE = 0.15  # of the runs turn
+TURN_HEIGHTS = (2, 4)  # one tunnel, or two stacked
+TURN_COST = 300  # steps a turn may cost (fault-free: 50 to 90; README, "How long a turn takes")
 
 
 @dataclass(frozen=True)
@@ -85,6 +95,11 @@ class Case:
     reversals: tuple[int, ...] = ()
     reach: float = 1.0  # the fraction of the modules the first broadcast reaches
     controller_drop: float = 0.0  # a fault: healed at heal_at with the others
+    # CHANGE-DIRECTION (``draw_turn``): "left" or "right" ("": none), requested when the
+    # robot has come ``turn_at`` units along +x, its route then ``leg2`` units along +y / -y
+    turn: str = ""
+    turn_at: int = 0
+    leg2: int = 0
     name: str = "soak case"
 
     def __post_init__(self) -> None:
@@ -97,6 +112,17 @@ class Case:
             )
         if not 0.0 < self.reach <= 1.0:
             raise ValueError(f"reach: must be above 0 and at most 1, got {self.reach}")
+        if self.turn:
+            if self.turn not in ("left", "right") or self.turn_at < 1 or self.leg2 < 1:
+                raise ValueError(
+                    f"turn: left or right, after turn_at >= 1 units, then leg2 >= 1 units; got "
+                    f"{self.turn!r}, {self.turn_at}, {self.leg2}"
+                )
+            if self.sides[1:] not in ((2, 2), (2, 4)) or self.reversals:
+                raise ValueError(
+                    "turn: a box a x 2 x 2 or a x 2 x 4 with no reversal (what turns are built "
+                    f"for), got {self.sides} with reversals {self.reversals}"
+                )
 
     @property
     def requests(self) -> tuple[int, ...]:
@@ -116,7 +142,8 @@ class Case:
     @property
     def drawn_bound(self) -> int:
         """The liveness bound of this case as the soak draws it (``liveness_bound``)."""
-        return liveness_bound(self.goal, len(self.requests), self.reversed_steps)
+        bound = liveness_bound(self.goal, len(self.requests), self.reversed_steps)
+        return bound + TURN_COST if self.turn else bound
 
     @property
     def modules(self) -> int:
@@ -125,7 +152,18 @@ class Case:
 
     @property
     def goal(self) -> int:
-        return self.sides[0] - 1
+        """The distance to travel: along +x, or along the route of a turning run."""
+        return self.turn_at + self.leg2 if self.turn else self.sides[0] - 1
+
+    @property
+    def route(self) -> list[dict[str, Any]]:
+        """A turning run's legs (``[[route]]``); empty for the others."""
+        if not self.turn:
+            return []
+        return [
+            {"direction": "+x", "length": self.turn_at},
+            {"direction": "+y" if self.turn == "left" else "-y", "length": self.leg2},
+        ]
 
     @property
     def max_steps(self) -> int:
@@ -148,7 +186,8 @@ class Case:
     def steering(self) -> dict[str, Any]:
         """The controller's columns of the row: ``reach``, and ``requests``, the steps of
         every reversal request (the drawn ones and any added at ``heal_at + 1``)."""
-        return {"reach": self.reach, "requests": " ".join(map(str, self.requests))}
+        turn = f"{self.turn} at {self.turn_at}, then {self.leg2}" if self.turn else ""
+        return {"reach": self.reach, "requests": " ".join(map(str, self.requests)), "turn": turn}
 
     def scenario(self) -> Scenario:
         """This case as a scenario (the same run under ``robomotion run``)."""
@@ -160,6 +199,10 @@ class Case:
         if self.requests:
             steering["controller"] = {"reach": self.reach}
             steering["control"] = [{"request": "reverse", "at": at} for at in self.requests]
+        if self.turn:
+            steering["controller"] = {"reach": self.reach}
+            steering["control"] = [{"request": f"turn-{self.turn}", "at_distance": self.turn_at}]
+            steering["route"] = self.route
         runtime: dict[str, Any] = {}
         if self.model == "asynchronous":
             if self.latency is not None:
@@ -198,6 +241,10 @@ class Case:
             added = f" (and {self.heal_at + 1} added)" if len(self.reversals) % 2 else ""
             reach = f", reach {self.reach}" if self.reach < 1 else ""
             text += f"; reversals at {', '.join(map(str, self.reversals))}{added}{reach}"
+        if self.turn:
+            reach = f", reach {self.reach}" if self.reach < 1 else ""
+            way = "+y" if self.turn == "left" else "-y"
+            text += f"; +x {self.turn_at}, turn {self.turn}, {way} {self.leg2}{reach}"
         return text
 
 
@@ -250,7 +297,30 @@ def draw_case(soak_seed: int, index: int, max_side: int = MAX_SIDE) -> Case:
     )
     steered = draw_controller_requests(stream(soak_seed, f"soak/controller/{index}"), case)
     case = replace(case, **steered)
+    turn = draw_turn(stream(soak_seed, f"soak/turn/{index}"), case)
+    if turn:
+        case = replace(case, **turn)
     return replace(case, bound=case.drawn_bound)
+
+
+def draw_turn(rng: Any, case: Case) -> dict[str, Any]:
+    """A turning run in ``TURN_SHARE`` of the runs, drawn from ``rng``, a stream of its own
+    (``{}``: not this one): the case's length, one tunnel wide and one or two high; a left
+    or a right turn requested after 1 to ``length / 2`` units along +x, then 2 to ``length``
+    units along +y or -y; no reversal; the controller's reach and loss as for reversals."""
+    if rng.random() >= TURN_SHARE:
+        return {}
+    a = case.sides[0]
+    reach = 1.0 if rng.random() < 0.5 else round(rng.uniform(0.05, 1.0), 3)
+    return {
+        "sides": (a, 2, TURN_HEIGHTS[rng.randrange(len(TURN_HEIGHTS))]),
+        "turn": "left" if rng.random() < 0.5 else "right",
+        "turn_at": rng.randint(1, max(1, a // 2)),
+        "leg2": rng.randint(2, a),
+        "reversals": (),
+        "reach": reach,
+        "controller_drop": _maybe(rng, 0.25, lambda: rng.uniform(0.0, 0.5)),
+    }
 
 
 def liveness_bound(goal: int, reversals: int = 0, reversed_steps: int = 0) -> int:
@@ -268,7 +338,7 @@ def draw_controller_requests(rng: Any, case: Case) -> dict[str, Any]:
     (most runs 0 or 1) at distinct random steps of the safety phase ``1 .. heal_at``;
     for a steered run, the first broadcast's ``reach`` (1 half the time, else 0.05 to
     1) and ``controller_drop`` (0 a quarter of the time, else up to 0.5).  Turns
-    (CHANGE-DIRECTION) are not implemented, so none are drawn."""
+    (CHANGE-DIRECTION) are drawn apart (``draw_turn``)."""
     count = rng.choices(REVERSAL_COUNTS, REVERSAL_WEIGHTS)[0]
     count = min(count, case.heal_at)
     if not count:
@@ -301,6 +371,7 @@ ROW_COLUMNS = (
     "controller_drop",
     "reach",
     "requests",
+    "turn",
     "heal_at",
     "bound",
     "steps",
