@@ -264,10 +264,17 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 2]},
+                "world": {"shape": "box", "sides": [8, 6, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "one tunnel wide",
+        ),
+        (
+            {
+                "world": {"shape": "box", "sides": [8, 4, 4]},
+                "control": [{"request": "turn-left", "at": 3}],
+            },
+            "two tunnels wide and one high",
         ),
         (
             {
@@ -277,7 +284,7 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
             "the one request",
         ),
     ],
-    ids=["cube", "three-stacked", "two-side-by-side", "turn-and-reverse"],
+    ids=["cube", "three-stacked", "three-side-by-side", "two-by-two", "turn-and-reverse"],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
     """Turns are built for a robot one tunnel wide, one turn a run: anything else is a one-line

@@ -79,6 +79,8 @@ class Free(Role):
             if rev < self.rev:
                 return ()  # asked before a reversal that this module has heard of
             flags = o.initial_flags(neighbours)
+            if len(body) > 8:
+                flags |= body[8]  # a side-by-side turn's countdown (roles/turn.py)
             main = LMain(fwd, side, up, o.ALT_FRONT, flags, rev=rev)
             if len(body) > 5:
                 main.turn = body[5]  # the turns (CHANGE-DIRECTION) acted on before it

@@ -405,6 +405,10 @@ class LMain(Role):
                 body = (self.fwd, self.side, self.up, nb, self.rev)
                 if self.turn or self.pending:
                     body = (*body, self.turn, *(self.pending or ()))
+                    if self.pending and self.flags >> 11 & 3:  # side by side (roles/turn.py)
+                        from .turn import side_on
+
+                        body = (*body, side_on(self))
                 ctx.ask(self.fwd, o.INIT_LMAIN, body)
                 self.phase = F_ASKED
         elif status == o.ALT_FRONT:

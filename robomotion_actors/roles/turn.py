@@ -54,8 +54,18 @@ ahead of the decision.  Each level then forms its own junction; the junction's L
 tunnels above and below (``VERTICAL``) in the new frame, so assembly and disassembly of the new
 section wait for the level below and above as in a straight tunnel.
 
-Not built yet (see docs/turns.md): side-by-side tunnels, more than two stacked, a
-REVERSE-DIRECTION during or after a turn, a second turn.
+Two tunnels side by side (box ``a x 4 x 2``): the outer one (no tunnel toward the new direction)
+decides.  Its alt-frontend ``Y`` with the turn pending asks the inner tunnel's L-main at its slice
+(J_SIDE, relayed by the L-child-2 between them) to turn 2 slices on; the countdown goes on along
+the inner tunnel, L-main to L-main or in INIT-LMAIN, and the one told 0 is the inner tunnel's
+``Y``.  An inner alt-frontend with the turn pending and no countdown takes the front only where
+the outer tunnel has an L-group at its slice (J_PROBE).  The inner L-groups from the slice behind
+the outer ``Y`` on drop their outer neighbour.  The outer junction's back row takes the backend
+status of its new section only once the inner tunnel's old section, beside it, is gone (J_GONE,
+from the inner junction's ``G``).
+
+Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, both at once,
+a REVERSE-DIRECTION during or after a turn, a second turn.
 """
 
 from __future__ import annotations
@@ -128,15 +138,16 @@ def path_code(status: int) -> int:
 
 # -- the deciding frontend (called from LMain) -------------------------------------------------
 def may_turn(m: LMain, turn: int) -> bool:
-    """May the frontend L-main ``m`` take on this turn (one tunnel wide, toward its side)?  In a
-    column of stacked tunnels only the bottommost decides; it tells the one above (J_LEVEL)."""
+    """May the frontend L-main ``m`` take on this turn (toward its side or away)?  In a column
+    of stacked tunnels only the bottommost decides; it tells the one above (J_LEVEL); of two
+    side by side, the outer one decides and tells the inner one (J_SIDE)."""
     status = m.status
     if status != o.TRUE_FRONT and status != o.ALT_FRONT:
         return False
     # (A tunnel above the bottom one takes the turn as expected, and turns where the bottom
     # tells it to: J_LEVEL.)
-    if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
-        return False
+    if m.flags & o.HAS_LEFT and m.flags & o.HAS_RIGHT:
+        return False  # a tunnel between two others (not built)
     if status == o.ALT_FRONT and m.phase == 2:  # F_REVERSED
         return False
     nfwd = turned(m.fwd, m.up, turn)
@@ -176,6 +187,13 @@ def call_off(m: LMain, ctx, release: bool) -> None:
 def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
     """Replies to the deciding true-frontend ``Y`` (and to ``Y`` as an alt-frontend asking the
     level above, J_LEVEL)."""
+    vertical = face == m.up or face == OPPOSITE[m.up]
+    if (
+        kind == o.JUNCTION
+        and (not vertical or m.flags & _SIDE_WAIT)
+        and side_reply(m, ctx, face, body)
+    ):
+        return
     phase = m.phase
     if kind == o.JUNCTION and face == m.up and m.status == o.ALT_FRONT:
         if m.pending is not None and phase == 0 and body:
@@ -217,6 +235,10 @@ def headless_question(m: LMain, ctx, face: int, kind: int, body: tuple):
     J_LEVEL to the L-main above a deciding ``Y`` (from below)."""
     if kind == o.JUNCTION and body and body[0] == J_LEVEL and face == OPPOSITE[m.up]:
         return level_question(m, ctx, body)
+    if kind == o.JUNCTION and body and (body[0] == J_SIDE or body[0] == J_PROBE):
+        return side_question(m, ctx, face, body)
+    if kind == o.JUNCTION and body and body[0] == J_GONE:
+        return gone_question(m, ctx, face, body)
     if face != m.fwd:
         return None
     if kind == o.BECOME_HEADLESS:
@@ -253,6 +275,10 @@ class JunctionG(LMain):
 
     def __init__(self, m: LMain, nfwd: int, count: int, turn: int) -> None:
         LMain.__init__(self, m.fwd, m.side, m.up, o.MIDDLE, m.flags | o.JUNCTION_G, True, m.rev)
+        if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+            self.flags |= _SIDE_WAIT  # the outer of two tunnels side by side
+        elif side_k(m) >= 0:
+            self.flags |= _SIDE_INNER  # the inner one
         self.turn = count
         self.nfwd = nfwd
         self.nside = m.fwd
@@ -266,12 +292,17 @@ class JunctionG(LMain):
 
     def _backend(self, ctx, complete: bool, dirty: bool) -> None:
         if self.flags & o.JUNCTION_G and self.phase == B_CLEAR:  # the old section is gone
+            if self.flags & _SIDE_WAIT and not self.flags & _GONE:
+                return  # the outer of two side by side: the inner one's old section is behind
+            inner = self.flags & _SIDE_INNER
             self.flags = o.initial_flags(self.flags & VERTICAL)
             self.fwd, self.side = self.nfwd, self.nside
             self.status = o.BACKEND
             self.phase = B_WAIT
             self.dirty = True
             self._init_children(ctx)
+            if inner:
+                gone(self, ctx, 2)  # to the outer tunnel's junction row, 2 rows on: J_GONE
             ctx.watch(self.watched())
             ctx.stay_awake()
             return
@@ -303,6 +334,10 @@ class Headless(Role):
             return ()
         if kind == o.DIS_READY:
             return (body[0],)
+        if kind == o.JUNCTION and body and body[0] == J_PROBE:
+            return (1,)  # the outer tunnel's Y: an L-group of it stood at this slice
+        if kind == o.JUNCTION and body and body[0] == J_GONE:
+            return gone_relay(ctx, face, body)
         return None
 
 
@@ -312,6 +347,10 @@ def child_question(c, ctx, face: int, body: tuple):
     tag = body[0]
     if tag == J_AHEAD:
         return (1,)
+    if (tag == J_SIDE or tag == J_PROBE) and c.child == o.LCHILD2:
+        return side_relay(c, ctx, face, body)
+    if tag == J_GONE:
+        return gone_relay(ctx, face, body)
     if tag == J_LEVEL:
         return level_relay(c, ctx, face, body)
     if tag == J_BELOW:
@@ -349,6 +388,9 @@ def ask_level(m: LMain, ctx) -> bool:
     for the bottom's word, or until the L-group below it has passed.  True while waiting."""
     if m.phase == T_AGREED or m.phase == T_PASS:
         return False
+    side = ask_side(m, ctx)  # side-by-side tunnels: the outer one tells the inner one
+    if side is not None:
+        return side
     if m.flags & o.HAS_ABOVE:
         if not ctx.asking(m.up, o.JUNCTION):
             ctx.ask(m.up, o.JUNCTION, (J_LEVEL, *m.pending, m.rev))
@@ -381,7 +423,11 @@ def level_relay(c, ctx, face: int, body: tuple):
 
 
 def level_reply(c, ctx, face: int, body: tuple) -> None:
-    """The answer from above to a relayed J_LEVEL."""
+    """The answer from above to a relayed J_LEVEL (and, to an L-child-2, to a relayed J_SIDE or
+    J_PROBE)."""
+    if c.child == o.LCHILD2:
+        side_relay_reply(c, ctx, face, body)
+        return
     if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
         c.relaying = c.relaying & ~(3 << _LEVEL_SHIFT) | (2 if body[0] == 1 else 3) << _LEVEL_SHIFT
 
@@ -431,6 +477,7 @@ class Puller(LMain):
         nb: int = 0,
     ) -> None:
         LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(nb), False, rev)
+        self.flags |= nb & _SIDE_WAIT  # the outer tunnel's: the inner one's old section behind
         self.turn = count
         self.ofwd = ofwd
         self.oside = oside
@@ -470,16 +517,23 @@ class Puller(LMain):
             ctx.stay_awake()
             return ()
         if face == OPPOSITE[self.oside] and kind == o.JUNCTION and body[0] == J_END:
-            # Right turn: the old section is gone; this row, the last, is the backend now.
+            # Right turn: the old section is gone; this row, the last, is the backend now (the
+            # outer one of two tunnels side by side: once the inner one's old section behind
+            # it is gone too: J_GONE).
             if self.gstat >= 0:
-                self.gstat = -1
-                self._set_status(ctx, o.BACKEND)
+                self.gstat = -2 if self.flags & _SIDE_WAIT else -1
+                if self.gstat == -1:
+                    self._set_status(ctx, o.BACKEND)
+                ctx.stay_awake()
             return ()
         if face == OPPOSITE[self.ofwd] and kind == o.BECOME_FREE:
             return self._old_order() if self._g_back() else None
         return LMain.on_question(self, ctx, face, kind, body)
 
     def on_tick(self, ctx):
+        if self.gstat == -2 and self.flags & _GONE:
+            self.gstat = -1
+            self._set_status(ctx, o.BACKEND)
         dirty = self.dirty
         up = self.up
         if ctx.contact_changed(up) and ctx.touching(up):
@@ -507,6 +561,10 @@ class RightG(LMain):
     def __init__(self, m: LMain, nfwd: int, count: int, turn: int) -> None:
         nb = m.flags & VERTICAL
         LMain.__init__(self, nfwd, m.fwd, m.up, o.TRUE_FRONT, o.initial_flags(nb), False, m.rev)
+        if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+            self.flags |= _SIDE_WAIT  # the outer of two tunnels side by side (roles/turn.py)
+        elif side_k(m) >= 0:
+            self.flags |= _SIDE_INNER  # the inner one
         self.turn = count
         self.ofwd, self.oside = m.fwd, m.side
         self.gstat = o.MIDDLE
@@ -514,7 +572,7 @@ class RightG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, 0, self.rev, self.fwd, self.side)
-        nb = self.flags & VERTICAL
+        nb = self.flags & VERTICAL | self.flags & _SIDE_WAIT
         ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
         ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         LMain.on_start(self, ctx)
@@ -578,6 +636,8 @@ class RightG(LMain):
             ctx.cancel(behind, o.MOVE_DIRECTION)
             ctx.ask(self.oside, o.JUNCTION, (J_END,))
             ctx.ask(self.up, o.JUNCTION, (J_END,))
+            if self.flags & _SIDE_INNER:
+                gone(self, ctx, 1)  # to the outer tunnel's junction row, 1 row on: J_GONE
             ctx.watch(self.watched())
         ctx.stay_awake()
 
@@ -711,6 +771,12 @@ class TempChild(LChild1):
             return self.acknowledge(ctx)
         if kind == o.BACK_CLEAR:
             return (0 if ctx.touching(OPPOSITE[body[0]]) else 1,)
+        if kind == o.PUSH_REQUEST and face == self.side:
+            # The corner's module asks to be pushed along the old forward: an old order (the
+            # true-frontend's, repeated after this one's) reached it last.  The corner's again.
+            self.dirty = True
+            ctx.stay_awake()
+            return None
         return LChild1.on_question(self, ctx, face, kind, body)
 
     def on_tick(self, ctx):
@@ -838,6 +904,238 @@ class Pusher(Role):
                 ctx.move(back)
                 self.moving = True
             ctx.stay_awake()
+
+
+# -- side-by-side tunnels: the outer one decides, the inner one turns 2 slices on -------------
+J_SIDE = 15  # (J_SIDE, k, count, turn, rev): the outer tunnel's deciding ``Y``, to the inner
+# tunnel's L-main at its slice (relayed by the L-child-2 between them), and on along the inner
+# tunnel, L-main to L-main: the inner tunnel's ``Y`` is ``k`` slices ahead (2 from the outer
+# ``Y``'s slice).  Answer (1,): it turns there; (0,): it has passed that slice.  ``k = 3``: to the
+# L-main behind the one told 2, which only drops its outer neighbour.
+J_PROBE = 16  # an inner alt-frontend with a turn pending, sideways: is an L-group of the outer
+# tunnel at this slice? (relayed by its L-child-2, or answered by the outer one's L-child-2)
+
+_SIDE_K = 11  # L-main flags, 2 bits: k + 1 of the J_SIDE word it was told (0: none)
+_SIDE_ASK = 13  # L-main flags, 2 bits: its J_SIDE question (1 asked, 2 yes, 3 no)
+_SIDE_OUT, _SIDE_IN = 34, 36  # L-child-2 ``relaying`` bits: a relay outward, inward (1 asked,
+# 2 yes, 3 no)
+
+
+def toward(m, turn: int) -> int:
+    """The neighbour flag of the tunnel toward the new direction (``HAS_RIGHT``: at ``+side``)."""
+    return o.HAS_RIGHT if turned(m.fwd, m.up, turn) == m.side else o.HAS_LEFT
+
+
+def side_k(m) -> int:
+    """The inner tunnel's countdown to its turning slice told to ``m`` (-1: none)."""
+    return (m.flags >> _SIDE_K & 3) - 1
+
+
+def side_on(m) -> int:
+    """Flags for INIT-LMAIN from the true-frontend ``m``: the countdown, one slice on."""
+    k = side_k(m)
+    return k << _SIDE_K if k >= 1 and m.pending is not None else 0
+
+
+def _side_state(m, shift: int) -> int:
+    return m.flags >> shift & 3
+
+
+def _set_bits(m, shift: int, value: int) -> None:
+    m.flags = m.flags & ~(3 << shift) | value << shift
+
+
+def drop_outer(m, ctx, turn: int) -> None:
+    """The inner tunnel's L-groups from the slice behind the outer ``Y`` on have no outer
+    neighbour in the old frame any more (beside them: the outer junction, or nothing)."""
+    bit = toward(m, turn)
+    if m.flags & bit:
+        m.flags &= ~bit
+        if bit == o.HAS_RIGHT:
+            m.flags |= o.DIS_SIDE
+            ctx.cancel(m.side, o.DIS_READY)
+        else:
+            m.flags |= o.ASM_LEFT
+            ctx.cancel(OPPOSITE[m.side], o.ASM_READY)
+        ctx.stay_awake()
+
+
+def ask_side(m: LMain, ctx):
+    """An alt-frontend with a turn pending, complete, on the ground, beside another tunnel.  The
+    outer one (no tunnel toward the new direction) asks the inner one (J_SIDE) to turn 2 slices
+    on; the inner one takes the front only once told (its ``Y``: ``T_AGREED``; before it:
+    ``T_PASS``) or once the outer tunnel has an L-group at its slice (J_PROBE: it has not
+    turned before this slice).  True while waiting, False when decided, None: go on."""
+    k = side_k(m)
+    if k >= 0:  # the inner tunnel, told its countdown (its outer neighbour dropped)
+        m.phase = T_AGREED if k == 0 else T_PASS
+        return False
+    if not m.flags & (o.HAS_LEFT | o.HAS_RIGHT) or m.flags & o.HAS_BELOW:
+        return None
+    count, turn = m.pending
+    bit = toward(m, turn)
+    if m.flags & bit:  # the inner tunnel
+        face = m.side if bit == o.HAS_RIGHT else OPPOSITE[m.side]
+        if not ctx.asking(face, o.JUNCTION):
+            ctx.ask(face, o.JUNCTION, (J_PROBE,))
+        ctx.stay_awake()
+        return True
+    state = _side_state(m, _SIDE_ASK)
+    if state == 2:
+        return None
+    if state == 3:
+        m.phase = T_PASS
+        return False
+    face = m.side if m.flags & o.HAS_RIGHT else OPPOSITE[m.side]
+    if not ctx.asking(face, o.JUNCTION):
+        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, m.rev))
+        _set_bits(m, _SIDE_ASK, 1)
+    ctx.stay_awake()
+    return True
+
+
+def side_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
+    """Replies to J_SIDE, J_PROBE and J_GONE (True if it was one)."""
+    k = (m.flags >> _GONE_K & 3) - 1
+    if k >= 0 and face == (m.fwd if k > 0 else OPPOSITE[m.side]) and len(body) in (0, 3):
+        if len(body) == 3:  # a free module there, not yet the L-group to tell: again
+            ctx.ask(face, o.JUNCTION, (J_GONE, max(k - 1, 0)))
+        else:
+            _set_bits(m, _GONE_K, 0)
+        return True
+    if face == OPPOSITE[m.fwd]:
+        return not body  # the L-main behind told to drop its outer neighbour (k = 3)
+    if len(body) != 1:
+        return False  # a free module's answer (nobody of an L-group there yet): asked again
+    if face == m.fwd:  # a J_SIDE passed on along the inner tunnel
+        if _side_state(m, _SIDE_ASK) == 1:
+            _set_bits(m, _SIDE_ASK, 2 if body[0] == 1 else 3)
+            ctx.stay_awake()
+            return True
+        return False
+    if face != m.side and face != OPPOSITE[m.side]:
+        return False
+    if m.status != o.ALT_FRONT or m.pending is None or m.phase != 0:
+        return True
+    bit = toward(m, m.pending[1])
+    if m.flags & bit:  # the inner one's J_PROBE: yes, the outer tunnel is at this slice
+        if body[0] == 1:
+            m.phase = T_PASS
+    elif _side_state(m, _SIDE_ASK) == 1:  # the outer one's J_SIDE
+        _set_bits(m, _SIDE_ASK, 2 if body[0] == 1 else 3)
+    ctx.stay_awake()
+    return True
+
+
+def side_question(m: LMain, ctx, face: int, body: tuple):
+    """J_PROBE (from the inner tunnel, sideways: an L-group is here) and J_SIDE (the countdown,
+    from the side at the outer ``Y``'s slice, then from behind) to an L-main."""
+    if body[0] == J_PROBE:
+        return (1,) if face == m.side or face == OPPOSITE[m.side] else None
+    if len(body) != 5:
+        return None
+    _, k, count, turn, rev = body
+    if rev != m.rev or count != m.turn + 1:
+        return (0,)
+    if k == 3:
+        drop_outer(m, ctx, turn)
+        return ()
+    status = m.status
+    ahead = status == o.MIDDLE or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
+    if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
+        return None  # the L-main ahead is being made: told once it is
+    if ahead and k >= 1:
+        state = _side_state(m, _SIDE_ASK)
+        if state == 0 or (state == 1 and not ctx.asking(m.fwd, o.JUNCTION)):
+            ctx.ask(m.fwd, o.JUNCTION, (J_SIDE, k - 1, count, turn, rev))
+            _set_bits(m, _SIDE_ASK, 1)
+            return None
+        if state == 1:
+            return None
+        if state == 3:
+            return (0,)
+    elif status == o.ALT_FRONT or (status == o.TRUE_FRONT and k >= 1):
+        if k == 0 and (m.phase != 0 or ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)):
+            return (0,)  # it has asked to take the front without the turn: passed
+        if m.pending is None:
+            m.pending = (count, turn)
+        _set_bits(m, _SIDE_K, k + 1)
+    else:
+        return (0,)
+    drop_outer(m, ctx, turn)
+    if k == 2:
+        ctx.ask(OPPOSITE[m.fwd], o.JUNCTION, (J_SIDE, 3, count, turn, rev))
+    ctx.stay_awake()
+    return (1,)
+
+
+def side_relay(c, ctx, face: int, body: tuple):
+    """An L-child-2 between two tunnels: J_PROBE from its L-main goes outward (from outside:
+    answered, an L-group is here); J_SIDE goes on across, either way."""
+    to_main, out = c.to_main(), c.outward()
+    if body[0] == J_PROBE and face != to_main:
+        return (1,)
+    if face == to_main:
+        shift, onward = _SIDE_OUT, out
+    elif face == out and body[0] == J_SIDE:
+        shift, onward = _SIDE_IN, to_main
+    else:
+        return None
+    state = c.relaying >> shift & 3
+    if state >= 2:
+        return (1 if state == 2 else 0,)
+    if not ctx.touching(onward):
+        return None  # nobody there yet
+    if state == 0 or not ctx.asking(onward, o.JUNCTION):
+        ctx.ask(onward, o.JUNCTION, body)
+        c.relaying = c.relaying & ~(3 << shift) | 1 << shift
+    return None
+
+
+def side_relay_reply(c, ctx, face: int, body: tuple) -> None:
+    shift = _SIDE_OUT if face == c.outward() else _SIDE_IN if face == c.to_main() else -1
+    if shift < 0 or c.relaying >> shift & 3 != 1:
+        return
+    if len(body) != 1:  # not (yet) an L-group there: ask again
+        c.relaying &= ~(3 << shift)
+        return
+    c.relaying = c.relaying & ~(3 << shift) | (2 if body[0] == 1 else 3) << shift
+
+
+J_GONE = 17  # (J_GONE, k): the inner tunnel's old section is gone (from its junction's G, along
+# its new section, ``k`` more rows, then sideways to the outer tunnel's junction row, whose
+# L-child-2 place passes it on to its L-main): that row may now take the backend status.  Before,
+# the modules of the inner one's old section, behind it, would be taken for its own stragglers.
+_SIDE_WAIT = 1 << 15  # L-main flags: the outer junction's (R0 or PULLER), waiting for J_GONE
+_GONE = 1 << 16  # L-main flags: J_GONE came
+_SIDE_INNER = 1 << 17  # L-main flags: the inner junction's G (tells J_GONE once clear)
+_GONE_K = 18  # L-main flags, 2 bits: k + 1 of the J_GONE being passed on (0: none)
+
+
+def gone(m: LMain, ctx, k: int) -> None:
+    """Pass J_GONE on: ``k`` rows forward still, or (``k = 0``) sideways to the outer tunnel."""
+    face = m.fwd if k > 0 else OPPOSITE[m.side]
+    ctx.ask(face, o.JUNCTION, (J_GONE, max(k - 1, 0)))
+    _set_bits(m, _GONE_K, k + 1)
+    ctx.stay_awake()
+
+
+def gone_question(m: LMain, ctx, face: int, body: tuple):
+    """J_GONE to an L-main: from behind, pass it on; from the side, it is the outer junction's
+    L-main it was meant for."""
+    if face == OPPOSITE[m.fwd]:
+        gone(m, ctx, body[1])
+        return ()
+    if m.flags & _SIDE_WAIT:
+        m.flags |= _GONE
+        ctx.stay_awake()
+    return ()
+
+
+def gone_relay(ctx, face: int, body: tuple):
+    """The outer junction row's L-child-2 place: J_GONE goes on, straight through, to its L-main."""
+    ctx.ask(OPPOSITE[face], o.JUNCTION, body)
+    return ()
 
 
 __all__ = [

@@ -130,10 +130,12 @@ class Controller:
         """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
-        if kind != REVERSE and (len({t[0] for t in self.tunnels}) != 1 or len(self.tunnels) > 2):
+        column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 2
+        row = len({t[1] for t in self.tunnels}) == 1 and len(self.tunnels) == 2
+        if kind != REVERSE and not (column or row):
             raise ControlError(
-                f"{kind}: turns are built for a robot one tunnel wide and one or two high only "
-                f"(this one has {len(self.tunnels)} tunnels)"
+                f"{kind}: turns are built for a robot one tunnel wide and one or two high, or "
+                f"two tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
             )
         if self.turns or (kind != REVERSE and self.reversals):
             raise ControlError(

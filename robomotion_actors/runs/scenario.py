@@ -482,10 +482,11 @@ class Scenario(_Table):
         if not turns:
             return self
         sides = self.world.sides if self.world.shape == "box" else None
-        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4)):
+        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
             raise ValueError(
-                "control: turns are built for a robot one tunnel wide and one or two high only "
-                '(shape = "box", sides = [a, 2, 2] or [a, 2, 4])'
+                "control: turns are built for a robot one tunnel wide and one or two high, or "
+                'two tunnels wide and one high, only (shape = "box", sides = [a, 2, 2], '
+                "[a, 2, 4] or [a, 4, 2])"
             )
         if len(self.control) > 1:
             raise ValueError("control: a turn is built only as the one request of a run so far")
