@@ -148,7 +148,7 @@ class Free(Role):
         fwd = self.fwd
         if code == o.FORWARD:
             for c in (OPPOSITE[self.up], OPPOSITE[self.side]):  # empty L-child places
-                if not ctx.touching(c) and ctx.can_move(c):
+                if not ctx.touching(c) and ctx.can_move(c) and self.face != o.NOT_INTO + c:
                     self._go(ctx, c)
                     return
             self._go(ctx, fwd)

@@ -165,6 +165,11 @@ class LMain(Role):
             return
         if kind == o.REVERSE_DIRECTION and face == o.CONTROLLER_FACE:
             count = body[0]
+            if len(body) > 1 and count == self.rev + 1:
+                from .turn import holds_reverse
+
+                if holds_reverse(self, body[1]):
+                    return  # after a turn: not yet (the controller repeats it)
             if count == self.rev + 1 and not self._spreading(ctx):
                 self._reverse(ctx, count, -1)
             if count <= self.rev:

@@ -35,6 +35,9 @@ GOTO = 6  # one step along the given face
 GOTO_ENTER = 7  # one step along the given face, then ENTER
 ENTER = 8  # behind the path space: slide into the tunnel (or be pulled in)
 HOLD = 9  # path space behind a turning front: stay, push nobody (a turn junction is forming)
+# FORWARD with ``face`` = NOT_INTO + f: not into an empty L-child place along ``f`` (a turn's
+# corner module that slid in alone, until its next order: roles/turn.py).
+NOT_INTO = 8
 ORDER_NAMES = (
     "none", "forward", "push-me", "ahead", "wait-pull", "forward-pull", "goto", "goto-enter",
     "enter", "hold",

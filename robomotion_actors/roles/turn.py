@@ -54,8 +54,12 @@ ahead of the decision.  Each level then forms its own junction; the junction's L
 tunnels above and below (``VERTICAL``) in the new frame, so assembly and disassembly of the new
 section wait for the level below and above as in a straight tunnel.
 
-Not built yet (see docs/turns.md): side-by-side tunnels, more than two stacked, a
-REVERSE-DIRECTION during or after a turn, a second turn.
+A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
+old section and by the junction while it takes the old section in (:func:`holds_reverse`): in
+the new section only a backend acts on the controller's, and that exists only once the junction
+is gone; it passes the reversal on to the L-mains ahead.
+
+Not built yet (see docs/turns.md): side-by-side tunnels, more than two stacked, a second turn.
 """
 
 from __future__ import annotations
@@ -141,6 +145,19 @@ def may_turn(m: LMain, turn: int) -> bool:
         return False
     nfwd = turned(m.fwd, m.up, turn)
     return nfwd == m.side or nfwd == OPPOSITE[m.side]
+
+
+def holds_reverse(m: LMain, turns: int) -> bool:
+    """A REVERSE-DIRECTION from the controller sent after ``turns`` turns: does the L-main ``m``
+    let it wait (not act on it, not acknowledge it: the controller repeats it)?  An L-main of a
+    turn's old section (it has acted on fewer turns) or of a junction still taking the old
+    section in must: a reversal there would tear the junction.  In the new section only a backend
+    acts on it: a backend there exists only once the junction is gone (until then the new
+    section ends at the junction), and it passes the reversal on to the L-mains ahead, which
+    act on it when asked (question-reply), not before."""
+    if m.turn < turns or m.flags & o.JUNCTION_G:
+        return True
+    return m.status != o.BACKEND and m.status != o.BACKEND_CLEAR
 
 
 def hold(m: LMain, ctx) -> None:
@@ -754,15 +771,20 @@ class TempChild(LChild1):
             how = PULL if body[2] == 1 else SLIDE
         if ctx.why_not(path, how) is None:
             ctx.move(path, how)
-            self.moving = True
+            self.moving = how  # (true)
         ctx.stay_awake()
 
     def on_moved(self, ctx, how):
+        alone = self.moving == SLIDE
         self.moving = False
         if how == MOVED:
-            # In the corner now: a free module with the corner's order.
+            # In the corner now: a free module with the corner's order.  Having slid in alone,
+            # it leaves the place it left to the module that comes in by itself (were it to go
+            # back, made the temporary child again, it could do so forever): not before its
+            # next order (from the next temporary child) does it fill that L-child place.
             code = path_code(self.status)
-            free = Free(code, self.fwd, self.side, self.up, 0, self.rev)
+            face = o.NOT_INTO + OPPOSITE[self.side] if alone and code == o.FORWARD else 0
+            free = Free(code, self.fwd, self.side, self.up, face, self.rev)
             ctx.become(free)
             ctx.watch(free.watched())
         elif how == PUSHED or how == PULLED:
@@ -804,7 +826,9 @@ class Pusher(Role):
                 return None  # in the corner just after a push: back first
             # At home: the new row 0's path orders.  In the corner, FORWARD: the new row 1 is
             # a middle L-group (its front is built), nobody is pushed out any more: it flows on.
-            if body[1] == self.fwd and face == OPPOSITE[self.side]:
+            # (After a reversal, along the other way.)
+            along = body[1] == self.fwd or body[5] > self.rev and body[1] == OPPOSITE[self.fwd]
+            if along and face == OPPOSITE[self.side]:
                 free = Free(*body)
                 ctx.become(free)
                 ctx.watch(free.watched())

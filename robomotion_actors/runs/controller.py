@@ -135,10 +135,10 @@ class Controller:
                 f"{kind}: turns are built for a robot one tunnel wide and one or two high only "
                 f"(this one has {len(self.tunnels)} tunnels)"
             )
-        if self.turns or (kind != REVERSE and self.reversals):
+        if kind != REVERSE and (self.turns or self.reversals):
             raise ControlError(
-                f"{kind}: a turn is built only as the one request of a run so far (no turn after "
-                "a reversal or another turn, nothing after a turn)"
+                f"{kind}: a turn is built only as the first request of a run so far (no turn "
+                "after a reversal or another turn; reversals may follow it)"
             )
 
     def request(self, kind: str, t: int | None = None) -> Sent:
@@ -183,7 +183,7 @@ class Controller:
                 want = _ACK if cur.request == REVERSE else _ACK_TURN
                 for mid, kind, body in inbox:
                     if kind == want and body and body[0] == cur.count:
-                        cur.tunnels_acknowledged.add(self.tunnel_of(mid))
+                        cur.tunnels_acknowledged.add(self._tunnel(mid))
         if cur is not None and cur.tunnels_acknowledged >= self.tunnels:
             cur.acknowledged = t
             self.done.append(cur)
@@ -203,9 +203,21 @@ class Controller:
         elif t - self._last >= self.repeat_every:
             self._send(cur, range(len(rt.modules)))
 
+    def _tunnel(self, mid: int) -> tuple[int, int]:
+        """The tunnel of a module that answered.  A robot one tunnel wide is a column of
+        tunnels: its level tells which, also after a turn (the cross-section then lies across
+        another axis than the start layout's)."""
+        tunnel = self.tunnel_of(mid)
+        lanes = {t[0] for t in self.tunnels}
+        if len(lanes) == 1:
+            return (next(iter(lanes)), tunnel[1])
+        return tunnel
+
     def _send(self, cur: Sent, targets: Sequence[int]) -> None:
         if cur.request == REVERSE:
-            self.runtime.broadcast(targets, _REVERSE, (cur.count,))
+            # (After a turn, with the count of turns: L-mains of a junction not yet gone hold it.)
+            body = (cur.count, self.turns) if self.turns else (cur.count,)
+            self.runtime.broadcast(targets, _REVERSE, body)
         else:
             self.runtime.broadcast(targets, _TURN, (cur.count, _TURNS[cur.request]))
         cur.broadcasts += 1

@@ -487,8 +487,13 @@ class Scenario(_Table):
                 "control: turns are built for a robot one tunnel wide and one or two high only "
                 '(shape = "box", sides = [a, 2, 2] or [a, 2, 4])'
             )
-        if len(self.control) > 1:
-            raise ValueError("control: a turn is built only as the one request of a run so far")
+        # (In the order the simulation makes them: by step, then by distance.)
+        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+        if any(c.request != "reverse" for c in order[1:]):
+            raise ValueError(
+                "control: a turn is built only as the first request of a run so far "
+                "(reversals may follow it)"
+            )
         return self
 
     @model_validator(mode="after")
