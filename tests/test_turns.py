@@ -279,16 +279,39 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         (
             {
                 "world": {"shape": "box", "sides": [8, 2, 2]},
-                "control": [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 9}],
+                "control": [{"request": "turn-left", "at": 9}, {"request": "reverse", "at": 3}],
             },
-            "the one request",
+            "the first request",
+        ),
+        (
+            {
+                "world": {"shape": "box", "sides": [8, 2, 2]},
+                "control": [{"request": "turn-left", "at": 3}, {"request": "turn-right", "at": 9}],
+            },
+            "the first request",
+        ),
+        (  # measured: hundreds of violations in every model (the sections turn back apart)
+            {
+                "world": {"shape": "box", "sides": [8, 4, 2]},
+                "control": [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
+            },
+            "a reversal after a turn is built for a robot one tunnel wide only",
         ),
     ],
-    ids=["cube", "three-stacked", "three-side-by-side", "two-by-two", "turn-and-reverse"],
+    ids=[
+        "cube",
+        "three-stacked",
+        "three-side-by-side",
+        "two-by-two",
+        "reverse-then-turn",
+        "two-turns",
+        "side-by-side-turn-then-reverse",
+    ],  # fmt: skip
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot one tunnel wide, one turn a run: anything else is a one-line
-    ScenarioError, not a run that never turns."""
+    """Turns are built for a robot one tunnel wide, one turn a run, as its first request
+    (reversals may follow it): anything else is a one-line ScenarioError, not a run that never
+    turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
     assert message in str(info.value) and "\n" not in str(info.value)
@@ -415,3 +438,18 @@ def test_the_level_above_turns_only_where_the_bottom_tells_it_to():
     assert waiting.phase == turn.T_PASS
     waiting.on_tick(wctx)
     assert [b for f, k, b in wctx.asked if k == o.STOP_BEING_FRONTEND] == [(0,)]
+
+
+def test_the_controller_refuses_a_live_reversal_after_a_turn_of_side_by_side_tunnels():
+    """Live (robomotion control), the same limit: a reversal after a turn of two tunnels side by
+    side is refused at once, in one line; one tunnel wide it is sent."""
+    from robomotion_actors.runs.controller import ControlError
+    from robomotion_actors.runs.sim import Simulation
+
+    wide = Simulation(box(8, 4, 2), seed=1, goal=None, max_steps=10).controller
+    wide.request("turn-left")
+    with pytest.raises(ControlError, match="a reversal after a turn is built for a robot one"):
+        wide.request("reverse")
+    alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
+    alone.request("turn-left")
+    alone.request("reverse")

@@ -496,8 +496,18 @@ class Scenario(_Table):
                 'two tunnels wide and one high, only (shape = "box", sides = [a, 2, 2], '
                 "[a, 2, 4] or [a, 4, 2])"
             )
-        if len(self.control) > 1:
-            raise ValueError("control: a turn is built only as the one request of a run so far")
+        # (In the order the simulation makes them: by step, then by distance.)
+        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+        if any(c.request != "reverse" for c in order[1:]):
+            raise ValueError(
+                "control: a turn is built only as the first request of a run so far "
+                "(reversals may follow it)"
+            )
+        if len(order) > 1 and order[0].request != "reverse" and sides[1] != 2:
+            raise ValueError(
+                "control: a reversal after a turn is built for a robot one tunnel wide only "
+                "(sides = [a, 2, 2] or [a, 2, 4])"
+            )
         return self
 
     @model_validator(mode="after")

@@ -10,12 +10,14 @@ A tunnel is a line of L-mains on one floor (``z // 2``).  Along ``x`` (the start
 layout of SPEC 7: the L-main of the tunnel ``(j, k)`` at ``(x, 2j, 2k)``) the
 L-mains of one slice stand two cells apart across ``y`` (an L-child-2 between
 them); a robot that has turned to travel along ``y`` has its L-mains in rows of
-one ``x``, side by side along ``y``.  So an L-main with another L-main beside it
-along ``y`` (same ``x`` and ``z``) belongs to a tunnel along ``y``, keyed by its
-``x`` and floor, its extent the smallest and largest ``y``; every other one to a
-tunnel along ``x``, keyed by ``y // 2`` and floor, its extent in ``x``.  (A robot
-that never turns has no L-main of the first kind: the figure is the start
-layout's.)
+one ``x``, side by side along ``y``.  So every L-main counts in a tunnel along
+``x``, keyed by ``y // 2`` and floor, its extent the smallest and largest ``x``
+(the start layout's figure, and all of it for a robot that never turns); an
+L-main with another L-main beside it along ``y`` (same ``x`` and ``z``) counts
+also in a tunnel along ``y``, keyed by its ``x`` and floor, its extent in ``y``.
+(Read along ``x`` only, each row of a turned robot is a tunnel of its own and
+its lead goes unseen; read along ``y`` only, the junction's two L-mains side by
+side would shorten the old tunnel's line by a slice.)
 
 The skew of a tunnel over a tunnel below it (in the same vertical stack: the same
 key but the floor, not only the next floor down) is how many slices its extent
@@ -40,59 +42,53 @@ ALONG_X, ALONG_Y = 0, 1  # the direction of a tunnel's line (the first item of i
 class FrontSkewMonitor:
     """The largest lead of a tunnel over a tunnel below it, kept incrementally."""
 
-    __slots__ = ("_pos", "_cells", "_cell_of", "_where", "_rows", "_skews", "worst", "now")
+    __slots__ = ("_pos", "_cells", "_cell_of", "_along_y", "_rows", "_skews", "worst", "now")
 
     def __init__(self, pos: Sequence[int], names: Sequence[str]) -> None:
         self._pos = pos  # module id -> packed cell (the world's, read only)
         self._cells: dict[tuple[int, int, int], int] = {}  # an L-main's cell -> its id
         self._cell_of: dict[int, tuple[int, int, int]] = {}  # and back (where it became one)
-        # L-main -> (tunnel key (direction, stack, floor), its place along the line)
-        self._where: dict[int, tuple[tuple[int, int, int], int]] = {}
-        self._rows: dict[tuple[int, int, int], dict[int, int]] = {}  # tunnel -> {place: L-mains}
+        self._along_y: set[int] = set()  # the L-mains counted in a tunnel along y too
+        # tunnel key (direction, stack, floor) -> {place along the line: L-mains there}
+        self._rows: dict[tuple[int, int, int], dict[int, int]] = {}
         self._skews: dict[tuple[int, int], int] = {}  # vertical stack -> its skew
         for mid, name in enumerate(names):
             if name == LMAIN:
-                self._cells[unpack(pos[mid])] = mid
-                self._cell_of[mid] = unpack(pos[mid])
-        for mid in self._cells.values():
-            self._place(mid)
+                cell = unpack(pos[mid])
+                self._cells[cell] = mid
+                self._cell_of[mid] = cell
+                self._count(_x_line(cell), 1)
+        for mid in list(self._cell_of):
+            self._recheck_y(mid)
         for stack in {key[:2] for key in self._rows}:
             self._skews[stack] = self._skew(stack)
         self.now = max(self._skews.values(), default=0)
         self.worst = self.now
 
-    def _key(self, cell: tuple[int, int, int]) -> tuple[tuple[int, int, int], int]:
-        x, y, z = cell
-        cells = self._cells
-        if (x, y - 1, z) in cells or (x, y + 1, z) in cells:
-            return (ALONG_Y, x, z // 2), y
-        return (ALONG_X, y // 2, z // 2), x
-
-    def _place(self, mid: int) -> tuple[int, int] | None:
-        """Put L-main ``mid`` in the tunnel its cell says (moving it if it was in another);
-        the stacks it left and joined, or ``None`` if nothing changed."""
-        key, at = self._key(self._cell_of[mid])
-        old = self._where.get(mid)
-        if old == (key, at):
-            return None
-        left = self._unplace(mid)
+    def _count(self, line: tuple[tuple[int, int, int], int], by: int) -> tuple[int, int]:
+        """Add ``by`` (1 or -1) L-mains at a place of a tunnel's line; its stack."""
+        key, at = line
         row = self._rows.setdefault(key, {})
-        row[at] = row.get(at, 0) + 1
-        self._where[mid] = (key, at)
-        return left, key[:2]  # type: ignore[return-value]
-
-    def _unplace(self, mid: int) -> tuple[int, int] | None:
-        place = self._where.pop(mid, None)
-        if place is None:
-            return None
-        key, at = place
-        row = self._rows[key]
-        left = row[at] - 1
+        left = row.get(at, 0) + by
         if left:
             row[at] = left
         else:
             del row[at]
         return key[:2]
+
+    def _recheck_y(self, mid: int) -> tuple[int, int] | None:
+        """Count L-main ``mid`` in a tunnel along y if, and only if, it has another L-main
+        beside it along y; the stack changed, if any."""
+        x, y, z = cell = self._cell_of[mid]
+        cells = self._cells
+        beside = (x, y - 1, z) in cells or (x, y + 1, z) in cells
+        if beside == (mid in self._along_y):
+            return None
+        if beside:
+            self._along_y.add(mid)
+            return self._count(_y_line(cell), 1)
+        self._along_y.discard(mid)
+        return self._count(_y_line(cell), -1)
 
     def _skew(self, stack: tuple[int, int]) -> int:
         """The largest lead of a tunnel of this vertical stack over one below it."""
@@ -116,27 +112,30 @@ class FrontSkewMonitor:
         touched: set[tuple[int, int]] = set()
         cells = self._cells
         for mid, name in changes:
-            was = mid in self._where
+            was = mid in self._cell_of
             if was == (name == LMAIN):
                 continue
             if was:  # from the cell it became an L-main in (it may have moved since)
-                cell = self._cell_of.pop(mid)
+                cell = self._cell_of[mid]
+                if mid in self._along_y:
+                    self._along_y.discard(mid)
+                    touched.add(self._count(_y_line(cell), -1))
+                del self._cell_of[mid]
                 del cells[cell]
-                stack = self._unplace(mid)
-                if stack is not None:
-                    touched.add(stack)
+                touched.add(self._count(_x_line(cell), -1))
             else:
                 cell = unpack(self._pos[mid])
                 cells[cell] = mid
                 self._cell_of[mid] = cell
-            # this L-main and the ones beside it along y may change direction
+                touched.add(self._count(_x_line(cell), 1))
+            # this L-main and the ones beside it along y may join or leave a tunnel along y
             x, y, z = cell
             for c in ((x, y - 1, z), cell, (x, y + 1, z)):
                 other = cells.get(c)
                 if other is not None:
-                    moved = self._place(other)
-                    if moved is not None:
-                        touched.update(s for s in moved if s is not None)
+                    stack = self._recheck_y(other)
+                    if stack is not None:
+                        touched.add(stack)
         if touched:
             skews = self._skews
             for stack in touched:
@@ -145,3 +144,15 @@ class FrontSkewMonitor:
             if self.now > self.worst:
                 self.worst = self.now
         return self.now
+
+
+def _x_line(cell: tuple[int, int, int]) -> tuple[tuple[int, int, int], int]:
+    """The tunnel along x an L-main at ``cell`` counts in, and its place on it."""
+    x, y, z = cell
+    return (ALONG_X, y // 2, z // 2), x
+
+
+def _y_line(cell: tuple[int, int, int]) -> tuple[tuple[int, int, int], int]:
+    """The tunnel along y an L-main at ``cell`` with a neighbour along y counts in."""
+    x, y, z = cell
+    return (ALONG_Y, x, z // 2), y
