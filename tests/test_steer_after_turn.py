@@ -155,12 +155,13 @@ def test_the_controller_counts_a_one_tunnel_wide_robots_tunnels_by_level_after_a
 
 
 def test_a_turn_is_still_refused_after_a_reversal():
-    """A turn is built only as the first request: the controller refuses one after a turn and a
-    reversal in one line."""
+    """Turns are built only before any reversal: the controller takes a second turn, and refuses
+    one after a reversal in one line."""
     sim = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10)
     sim.controller.request("turn-left")
+    sim.controller.request("turn-left")
     sim.controller.request("reverse")
-    with pytest.raises(ControlError, match="the first request"):
+    with pytest.raises(ControlError, match="before any reversal"):
         sim.controller.request("turn-right")
 
 
@@ -209,17 +210,17 @@ def test_after_a_turn_a_reversal_takes_the_robot_back_along_the_new_axis(
     assert summary["ok"] and summary["complete"] and summary["metrics_mismatch"] == [], summary
 
 
-def junction_alive(sim, level: int) -> bool:
-    """Is a turn's old section or junction still there in the tunnel at ``level`` (an L-main that
-    acted on no turn, a G still in the old frame, a right turn's G still taking the old section
-    in)?"""
+def junction_alive(sim, level: int, count: int = 1) -> bool:
+    """Is turn ``count``'s old section or junction still there in the tunnel at ``level`` (an
+    L-main that has not acted on that turn, its G still in the old frame, a right turn's G still
+    taking the old section in)?"""
     for m in sim.runtime.modules:
         r = m.role
-        if unpack(sim.world.pos[m.id])[2] // 2 != level:
+        if unpack(sim.world.pos[m.id])[2] // 2 != level or not isinstance(r, LMain):
             continue
-        if isinstance(r, LMain) and (r.turn == 0 or r.flags & o.JUNCTION_G):
+        if r.turn < count or (r.turn == count and r.flags & o.JUNCTION_G):
             return True
-        if isinstance(r, turn.RightG) and r.gstat >= 0:
+        if isinstance(r, turn.RightG) and r.turn == count and r.gstat >= 0:
             return True
     return False
 
@@ -278,14 +279,132 @@ def test_a_reversal_that_comes_during_the_turn_is_held_until_the_junction_is_gon
         assert max(ys) - ys[-1] >= 6, (at, max(ys), ys[-1])
 
 
-def test_the_l_shaped_route_and_back_config_reaches_its_goal_and_verifies(tmp_path):
+@pytest.mark.parametrize(
+    ("name", "legs"), [("lroute_back", ["+x", "+y", "-y"]), ("uroute", ["+x", "+y", "-x"])]
+)
+def test_the_route_and_back_and_the_u_shaped_route_configs_reach_their_goals(name, legs, tmp_path):
     """configs/lroute_back.toml: 8 units along +x, a left turn, 8 along +y, a reversal, 8 back
-    along -y; the trace verifies."""
-    s = load_scenario(CONFIGS / "lroute_back.toml")
-    assert [leg.direction for leg in s.route] == ["+x", "+y", "-y"]
-    trace = tmp_path / "lroute_back.jsonl"
+    along -y; configs/uroute.toml: the same with a second left turn instead of the reversal, 8
+    units along -x.  Goal reached, and the trace verifies."""
+    s = load_scenario(CONFIGS / f"{name}.toml")
+    assert [leg.direction for leg in s.route] == legs
+    trace = tmp_path / f"{name}.jsonl"
     outcome = asyncio.run(s.to_simulation(trace_path=str(trace)).run())
     m = outcome.metrics
     assert m["reached"] and m["violations"] == 0 and not m["deadlock"]
     summary = verify_trace(trace)
     assert summary["ok"] and summary["complete"] and summary["metrics_mismatch"] == []
+
+
+# -- a second turn ------------------------------------------------------------------------------
+
+
+def test_a_second_turn_goes_from_the_new_sections_backend_to_its_front():
+    """CHANGE-DIRECTION 2 after a turn: a middle L-main holds the controller's broadcast; the
+    backend passes it on ahead (question-reply), a middle one passes it on, the front takes it
+    as pending (its side faces the new turn: in the frame +y, side +x, a left turn is -x)."""
+    middle = LMain(PY, PX, PZ, o.MIDDLE, o.initial_flags(0), initialized=True)
+    middle.turn = 1
+    ctx = FakeContext(touching=(PY, NY, PX, PZ))
+    middle.on_tell(ctx, o.CONTROLLER_FACE, o.CHANGE_DIRECTION, (2, o.LEFT))
+    assert middle.pending is None and ctx.asked == [] and ctx.to_ctl == []
+    back = LMain(PY, PX, PZ, o.BACKEND, o.initial_flags(0), initialized=True)
+    back.turn = 1
+    bctx = FakeContext(touching=(PY, PX, PZ))
+    back.on_tell(bctx, o.CONTROLLER_FACE, o.CHANGE_DIRECTION, (2, o.LEFT))
+    assert bctx.asked == [(PY, o.CHANGE_DIRECTION, (2, o.LEFT, 0))] and back.pending is None
+    assert middle.on_question(ctx, NY, o.CHANGE_DIRECTION, (2, o.LEFT, 0)) == ()
+    assert (PY, o.CHANGE_DIRECTION, (2, o.LEFT, 0)) in ctx.asked and middle.pending is None
+    front = LMain(PY, PX, PZ, o.TRUE_FRONT, o.initial_flags(0), initialized=True)
+    front.turn = 1
+    assert front.on_question(FakeContext(), NY, o.CHANGE_DIRECTION, (2, o.LEFT, 0)) == ()
+    assert front.pending == (2, o.LEFT) and turn.turned(PY, PZ, o.LEFT) == NX
+    # an old count, or one from ahead: nothing to take, nothing to pass on
+    stale = LMain(PY, PX, PZ, o.TRUE_FRONT, o.initial_flags(0), initialized=True)
+    stale.turn = 2
+    assert stale.on_question(FakeContext(), NY, o.CHANGE_DIRECTION, (2, o.LEFT, 0)) == ()
+    assert stale.pending is None
+    assert front.on_question(FakeContext(), PY, o.CHANGE_DIRECTION, (2, o.LEFT, 0)) is None
+
+
+U_TURNS = [("turn-left", "-x", "+x"), ("turn-right", "+x", "-x")]
+
+
+@pytest.mark.parametrize("c", [2, 4], ids=["8x2x2", "8x2x4"])
+@pytest.mark.parametrize(("second", "leg", "back"), U_TURNS, ids=["u", "s"])
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_two_turns_then_a_reversal_follow_the_route(model, drop, second, leg, back, c, tmp_path):
+    """+x 3, a left turn after 2 units, +y 5, a second turn (left: a U, right: an S) after 6,
+    4 units along it, a reversal, 4 units back: every leg done, every request acknowledged, no
+    violation, no deadlock, front_skew at most 1, the trace verifies."""
+    s = Scenario.from_dict(
+        {
+            "world": {"shape": "box", "sides": [8, 2, c]},
+            "run": {"model": model, "seed": 1, "max_steps": 2000},
+            "faults": {"drop": drop},
+            "route": [
+                {"direction": "+x", "length": 3},
+                {"direction": "+y", "length": 5},
+                {"direction": leg, "length": 4},
+                {"direction": back, "length": 4},
+            ],
+            "control": [
+                {"request": "turn-left", "at_distance": 2},
+                {"request": second, "at_distance": 6},
+                {"request": "reverse", "at_distance": 12},
+            ],
+        }
+    )
+    trace = tmp_path / "u.jsonl"
+    outcome = asyncio.run(s.to_simulation(trace_path=str(trace)).run())
+    m = outcome.metrics
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert None not in [leg["done_at"] for leg in m["route"]], m["route"]
+    assert [r["count"] for r in m["control"]] == [1, 2, 1]
+    assert all(r["acknowledged"] is not None for r in m["control"])
+    summary = verify_trace(trace)
+    assert summary["ok"] and summary["complete"] and summary["metrics_mismatch"] == [], summary
+
+
+def second_junction_run(model: str, drop: float, c: int, at: int):
+    """A left turn at step 30, another at ``at``: the run, and whether the first junction (or
+    its old section) was still there when the second junction's deciding role appeared."""
+    seen: dict = {"alive_then": None}
+
+    def watch(t: int, d: float) -> None:
+        sim = seen["sim"]
+        if seen["alive_then"] is None and any(
+            isinstance(m.role, (turn.Headless, turn.RightG)) and m.role.turn == 2
+            for m in sim.runtime.modules
+        ):
+            seen["alive_then"] = any(junction_alive(sim, level) for level in range(c // 2))
+
+    sim = Simulation(
+        box(8, 2, c),
+        model=model,
+        seed=1,
+        goal=None,
+        max_steps=700,
+        faults=Faults(drop=drop),
+        control=[("turn-left", 30, None), ("turn-left", at, None)],
+        progress=watch,
+    )
+    seen["sim"] = sim
+    return sim, asyncio.run(sim.run()), seen
+
+
+@pytest.mark.parametrize("c", [2, 4], ids=["8x2x2", "8x2x4"])
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_a_second_turn_waits_for_the_first_junction_to_be_gone(model, drop, c):
+    """The second turn asked for at steps 40 and 100 (the first junction just made, or still
+    taking its old section in): its junction forms only once the first one is gone; the robot
+    ends up going along -x (a U), every L-main having acted on both turns."""
+    for at in (40, 100):
+        sim, outcome, seen = second_junction_run(model, drop, c, at)
+        m = outcome.metrics
+        assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1, at
+        assert all(r["acknowledged"] is not None for r in m["control"]), (at, m["control"])
+        assert seen["alive_then"] is False, at
+        roles = [x.role for x in sim.runtime.modules]
+        assert {r.turn for r in roles if isinstance(r, LMain)} == {2}, at
+        assert all(r.fwd == NX for r in roles if isinstance(r, LMain)), at

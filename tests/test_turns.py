@@ -274,22 +274,14 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
                 "world": {"shape": "box", "sides": [8, 2, 2]},
                 "control": [{"request": "turn-left", "at": 9}, {"request": "reverse", "at": 3}],
             },
-            "the first request",
-        ),
-        (
-            {
-                "world": {"shape": "box", "sides": [8, 2, 2]},
-                "control": [{"request": "turn-left", "at": 3}, {"request": "turn-right", "at": 9}],
-            },
-            "the first request",
+            "before any reversal",
         ),
     ],
-    ids=["cube", "three-stacked", "two-side-by-side", "reverse-then-turn", "two-turns"],
+    ids=["cube", "three-stacked", "two-side-by-side", "reverse-then-turn"],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot one tunnel wide, one turn a run, as its first request
-    (reversals may follow it): anything else is a one-line ScenarioError, not a run that never
-    turns."""
+    """Turns are built for a robot one tunnel wide, before any reversal of the run (reversals may
+    follow them): anything else is a one-line ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
     assert message in str(info.value) and "\n" not in str(info.value)

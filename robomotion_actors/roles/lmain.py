@@ -25,7 +25,9 @@ The L-main owns its L-group's status and decisions:
   accepted only once both have answered (or nobody is there);
 * CHANGE-DIRECTION (paper, 3.6 and 7.3; built for a left turn of a robot one tunnel wide): a
   frontend keeps the turn pending, hands it on in INIT-LMAIN, and takes it at the next front
-  hand-over; the count of turns acted on is inherited by every L-main made after them.  The
+  hand-over; the count of turns acted on is inherited by every L-main made after them.  After a
+  turn, a REVERSE-DIRECTION or a second turn from the controller is acted on first by a backend
+  only (the new section has one once the junction is gone), which passes it on.  The
   junction's roles and the protocol are in ``roles/turn.py``;
 * it re-initialises both L-children (INIT-LCHILD) whenever its status changes.
 
@@ -158,9 +160,11 @@ class LMain(Role):
             if count <= self.turn:
                 ctx.to_controller(o.ACK_CHANGE_DIRECTION, (count,))
             elif count == self.turn + 1 and self.pending is None:
-                from .turn import may_turn
+                from .turn import may_turn, relay_turn
 
-                if may_turn(self, turn):
+                if self.turn:  # a turn after a turn: it comes from behind (roles/turn.py)
+                    relay_turn(self, ctx, (count, turn, self.rev))
+                elif may_turn(self, turn):
                     self.pending = (count, turn)  # taken at the next front hand-over
             return
         if kind == o.REVERSE_DIRECTION and face == o.CONTROLLER_FACE:
@@ -186,6 +190,10 @@ class LMain(Role):
                 for k in range(self.rev + 1, count + 1):
                     self._reverse(ctx, k, face)
             return () if count <= self.rev else None
+        if kind == o.CHANGE_DIRECTION:
+            from .turn import turn_question
+
+            return turn_question(self, ctx, face, body)
         if kind == o.BECOME_HEADLESS or kind == o.JUNCTION:
             from .turn import headless_question
 
@@ -258,7 +266,7 @@ class LMain(Role):
                     from .turn import start
 
                     start(self, ctx)
-        elif kind == o.INIT_LMAIN or kind == o.REVERSE_DIRECTION:
+        elif kind == o.INIT_LMAIN or kind == o.REVERSE_DIRECTION or kind == o.CHANGE_DIRECTION:
             pass
         elif body and body[-1] != self.rev and kind in o.BETWEEN_GROUPS:
             return  # an answer given in the other direction

@@ -57,9 +57,12 @@ section wait for the level below and above as in a straight tunnel.
 A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
 old section and by the junction while it takes the old section in (:func:`holds_reverse`): in
 the new section only a backend acts on the controller's, and that exists only once the junction
-is gone; it passes the reversal on to the L-mains ahead.
+is gone; it passes the reversal on to the L-mains ahead.  A second turn likewise: after a turn,
+only a backend acts on the controller's CHANGE-DIRECTION and passes it on ahead to the front
+(:func:`relay_turn`, :func:`turn_question`), which decides with its own frame's ``side``.
 
-Not built yet (see docs/turns.md): side-by-side tunnels, more than two stacked, a second turn.
+Not built yet (see docs/turns.md): side-by-side tunnels, more than two stacked, a turn after a
+reversal.
 """
 
 from __future__ import annotations
@@ -158,6 +161,37 @@ def holds_reverse(m: LMain, turns: int) -> bool:
     if m.turn < turns or m.flags & o.JUNCTION_G:
         return True
     return m.status != o.BACKEND and m.status != o.BACKEND_CLEAR
+
+
+def relay_turn(m: LMain, ctx, body: tuple) -> None:
+    """A second (or later) turn from the controller, ``body`` = (count, turn, rev).  Taken at the
+    front while the junction of the turn before still takes its old section in, it would make a
+    junction beside that one: it is held until that junction is gone.  Only a backend of the
+    new section acts on the controller's broadcast (it exists once the junction is gone) and
+    passes the turn on to the L-main ahead; the front takes it as pending when it comes from
+    behind (:func:`turn_question`)."""
+    if m.flags & o.JUNCTION_G or (m.status != o.BACKEND and m.status != o.BACKEND_CLEAR):
+        return
+    if ctx.touching(m.fwd) and not ctx.asking(m.fwd, o.CHANGE_DIRECTION):
+        ctx.ask(m.fwd, o.CHANGE_DIRECTION, body)
+
+
+def turn_question(m: LMain, ctx, face: int, body: tuple):
+    """CHANGE-DIRECTION from the L-main behind (a turn after a turn, on its way to the front): a
+    frontend takes it as pending, any other passes it on ahead."""
+    if face != OPPOSITE[m.fwd]:
+        return None
+    count, turn, rev = body
+    if count != m.turn + 1 or rev != m.rev or m.flags & o.JUNCTION_G:
+        return ()  # acted on already, or asked in another direction: nothing to pass on
+    status = m.status
+    if status == o.TRUE_FRONT or status == o.ALT_FRONT:
+        if m.pending is None and may_turn(m, turn):
+            m.pending = (count, turn)
+            ctx.stay_awake()
+    elif ctx.touching(m.fwd) and not ctx.asking(m.fwd, o.CHANGE_DIRECTION):
+        ctx.ask(m.fwd, o.CHANGE_DIRECTION, body)
+    return ()
 
 
 def hold(m: LMain, ctx) -> None:

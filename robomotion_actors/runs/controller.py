@@ -135,10 +135,10 @@ class Controller:
                 f"{kind}: turns are built for a robot one tunnel wide and one or two high only "
                 f"(this one has {len(self.tunnels)} tunnels)"
             )
-        if kind != REVERSE and (self.turns or self.reversals):
+        if kind != REVERSE and self.reversals:
             raise ControlError(
-                f"{kind}: a turn is built only as the first request of a run so far (no turn "
-                "after a reversal or another turn; reversals may follow it)"
+                f"{kind}: a turn is built only before any reversal of a run so far (turns "
+                "first, then reversals)"
             )
 
     def request(self, kind: str, t: int | None = None) -> Sent:

@@ -489,10 +489,12 @@ class Scenario(_Table):
             )
         # (In the order the simulation makes them: by step, then by distance.)
         order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
-        if any(c.request != "reverse" for c in order[1:]):
+        requests = [c.request for c in order]
+        after = requests[requests.index("reverse") :] if "reverse" in requests else []
+        if any(r != "reverse" for r in after):
             raise ValueError(
-                "control: a turn is built only as the first request of a run so far "
-                "(reversals may follow it)"
+                "control: a turn is built only before any reversal of a run so far (turns "
+                "first, then reversals)"
             )
         return self
 
