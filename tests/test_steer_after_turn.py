@@ -408,3 +408,31 @@ def test_a_second_turn_waits_for_the_first_junction_to_be_gone(model, drop, c):
         roles = [x.role for x in sim.runtime.modules]
         assert {r.turn for r in roles if isinstance(r, LMain)} == {2}, at
         assert all(r.fwd == NX for r in roles if isinstance(r, LMain)), at
+
+
+@pytest.mark.parametrize(("model", "drop"), [("serial", 0.0), ("asynchronous", 0.3)])
+@pytest.mark.parametrize(
+    ("third", "fwd"), [("turn-left", NY), ("reverse", PX)], ids=["three-turns", "u-and-back"]
+)
+def test_a_third_request_during_the_second_junction_is_held_and_then_acted_on(
+    model, drop, third, fwd
+):
+    """Left turns at steps 30 and 100, then at 110 (the second junction forming) a third left
+    turn or a reversal: every request acknowledged, no violation, no deadlock, and at the end
+    every L-main faces -y (three left turns) or +x (a U, reversed)."""
+    sim = Simulation(
+        box(8, 2, 2),
+        model=model,
+        seed=1,
+        goal=None,
+        max_steps=1000,
+        faults=Faults(drop=drop),
+        control=[("turn-left", 30, None), ("turn-left", 100, None), (third, 110, None)],
+    )
+    outcome = asyncio.run(sim.run())
+    m = outcome.metrics
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert all(r["acknowledged"] is not None for r in m["control"]), m["control"]
+    mains = [x.role for x in sim.runtime.modules if isinstance(x.role, LMain)]
+    assert mains and all(r.fwd == fwd for r in mains)
+    assert {r.turn for r in mains} == {3 if third != "reverse" else 2}
