@@ -281,21 +281,21 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
                 "world": {"shape": "box", "sides": [8, 2, 2]},
                 "control": [{"request": "turn-left", "at": 9}, {"request": "reverse", "at": 3}],
             },
-            "the first request",
-        ),
-        (
-            {
-                "world": {"shape": "box", "sides": [8, 2, 2]},
-                "control": [{"request": "turn-left", "at": 3}, {"request": "turn-right", "at": 9}],
-            },
-            "the first request",
+            "before any reversal",
         ),
         (  # measured: hundreds of violations in every model (the sections turn back apart)
             {
                 "world": {"shape": "box", "sides": [8, 4, 2]},
                 "control": [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
             },
-            "a reversal after a turn is built for a robot one tunnel wide only",
+            "a request after a turn is built for a robot one tunnel wide only",
+        ),
+        (
+            {
+                "world": {"shape": "box", "sides": [8, 4, 2]},
+                "control": [{"request": "turn-left", "at": 3}, {"request": "turn-left", "at": 90}],
+            },
+            "a request after a turn is built for a robot one tunnel wide only",
         ),
     ],
     ids=[
@@ -304,14 +304,13 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         "three-side-by-side",
         "two-by-two",
         "reverse-then-turn",
-        "two-turns",
         "side-by-side-turn-then-reverse",
-    ],  # fmt: skip
+        "side-by-side-two-turns",
+    ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot one tunnel wide, one turn a run, as its first request
-    (reversals may follow it): anything else is a one-line ScenarioError, not a run that never
-    turns."""
+    """Turns are built for a robot one tunnel wide, before any reversal of the run (reversals may
+    follow them): anything else is a one-line ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
     assert message in str(info.value) and "\n" not in str(info.value)
@@ -448,8 +447,9 @@ def test_the_controller_refuses_a_live_reversal_after_a_turn_of_side_by_side_tun
 
     wide = Simulation(box(8, 4, 2), seed=1, goal=None, max_steps=10).controller
     wide.request("turn-left")
-    with pytest.raises(ControlError, match="a reversal after a turn is built for a robot one"):
-        wide.request("reverse")
+    for then in ("reverse", "turn-left"):
+        with pytest.raises(ControlError, match="a request after a turn is built for a robot one"):
+            wide.request(then)
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")

@@ -137,14 +137,14 @@ class Controller:
                 f"{kind}: turns are built for a robot one tunnel wide and one or two high, or "
                 f"two tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
             )
-        if kind != REVERSE and (self.turns or self.reversals):
+        if kind != REVERSE and self.reversals:
             raise ControlError(
-                f"{kind}: a turn is built only as the first request of a run so far (no turn "
-                "after a reversal or another turn; reversals may follow it)"
+                f"{kind}: a turn is built only before any reversal of a run so far (turns "
+                "first, then reversals)"
             )
-        if kind == REVERSE and self.turns and not column:
+        if self.turns and not column:
             raise ControlError(
-                "reverse: a reversal after a turn is built for a robot one tunnel wide only "
+                f"{kind}: a request after a turn is built for a robot one tunnel wide only "
                 f"(this one has {len(self.tunnels)} tunnels)"
             )
 
