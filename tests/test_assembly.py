@@ -191,6 +191,20 @@ def test_front_skew_of_side_by_side_tunnels_along_y_is_not_a_skew():
     assert FrontSkewMonitor(pos, names).worst == 0
 
 
+def test_front_skew_does_not_compare_two_columns_of_new_sections_with_each_other():
+    """After a turn of two columns (rows along y at x = 5 and x = 7, two floors): the inner
+    column's floor 1 reaching one row further back than its floor 0 is a skew of 1 (read along
+    x, floor 1's row y = 1 would hold both columns and floor 0's only one: a skew of 2), and
+    none once both floors of each column end alike."""
+    cells = [(5, y, z) for y in range(8) for z in (0, 2)]
+    cells += [(7, y, 0) for y in range(2, 8)] + [(7, y, 2) for y in range(1, 8)]
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 1
+    cells.remove((7, 1, 2))
+    pos, names = lmains(cells)
+    assert FrontSkewMonitor(pos, names).worst == 0
+
+
 def test_front_skew_follows_a_tunnel_that_turns_from_x_to_y():
     """Floors 0 and 1 along x to x = 3; then rows along +y from (4, 0) on both floors, floor 1
     running two rows ahead of floor 0: the skew is seen as the rows are added, and an L-main

@@ -125,17 +125,17 @@ def test_drawing_controller_requests_shifts_no_other_parameter(
 
 
 def test_some_runs_turn_on_an_l_shaped_route() -> None:
-    """About TURN_SHARE of the runs turn: a box one tunnel wide, one or two high, of the
-    drawn length; left and right; after 1 to length / 2 units along +x, then 2 to length
+    """About TURN_SHARE of the runs turn: a box one tunnel wide, one or two high, or two
+    tunnels side by side, of the drawn length; left and right; after 1 to length / 2 units along +x, then 2 to length
     along +y or -y; no reversal; the bound adds TURN_COST; the scenario is the route."""
     cases = [draw_case(1, i) for i in range(400)]
     turning = [c for c in cases if c.turn]
     assert 0.08 * len(cases) < len(turning) < 0.25 * len(cases)
     assert {c.turn for c in turning} == {"left", "right"}
-    assert {c.sides[2] for c in turning} == {2, 4}
+    assert {c.sides[1:] for c in turning} == {(2, 2), (2, 4), (4, 2)}
     for c in turning:
         a = c.sides[0]
-        assert c.sides[1] == 2 and c.reversals == () and c.requests == ()
+        assert c.reversals == () and c.requests == ()
         assert 1 <= c.turn_at <= max(1, a // 2) and 2 <= c.leg2 <= a
         assert c.goal == c.turn_at + c.leg2
         assert c.bound == liveness_bound(c.goal) + soak.TURN_COST
@@ -145,7 +145,7 @@ def test_some_runs_turn_on_an_l_shaped_route() -> None:
             ("+x", c.turn_at), (way, c.leg2)
         ]  # fmt: skip
         assert [(r.request, r.at_distance) for r in s.control] == [(f"turn-{c.turn}", c.turn_at)]
-    with pytest.raises(ValueError, match="turn: a box a x 2 x 2 or a x 2 x 4"):
+    with pytest.raises(ValueError, match="turn: a box a x 2 x 2, a x 2 x 4 or a x 4 x 2"):
         replace(turning[0], sides=(6, 4, 4))
 
 

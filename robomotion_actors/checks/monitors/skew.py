@@ -10,14 +10,16 @@ A tunnel is a line of L-mains on one floor (``z // 2``).  Along ``x`` (the start
 layout of SPEC 7: the L-main of the tunnel ``(j, k)`` at ``(x, 2j, 2k)``) the
 L-mains of one slice stand two cells apart across ``y`` (an L-child-2 between
 them); a robot that has turned to travel along ``y`` has its L-mains in rows of
-one ``x``, side by side along ``y``.  So every L-main counts in a tunnel along
-``x``, keyed by ``y // 2`` and floor, its extent the smallest and largest ``x``
-(the start layout's figure, and all of it for a robot that never turns); an
-L-main with another L-main beside it along ``y`` (same ``x`` and ``z``) counts
-also in a tunnel along ``y``, keyed by its ``x`` and floor, its extent in ``y``.
-(Read along ``x`` only, each row of a turned robot is a tunnel of its own and
-its lead goes unseen; read along ``y`` only, the junction's two L-mains side by
-side would shorten the old tunnel's line by a slice.)
+one ``x``, side by side along ``y``.  So an L-main with another L-main beside it
+along ``y`` (same ``x`` and ``z``) counts in a tunnel along ``y``, keyed by its
+``x`` and floor, its extent in ``y``; one with another L-main beside it along
+``x``, or with none beside it along ``y``, counts in a tunnel along ``x``, keyed
+by ``y // 2`` and floor, its extent in ``x`` (every L-main of a robot that never
+turns: the start layout's figure).  The L-main at a turn's corner, with
+neighbours both ways, counts in both.  (Read along ``x`` only, each row of a
+turned robot is a tunnel of its own and its lead goes unseen, and two columns of
+new sections side by side are compared with each other; read along ``y`` only,
+the corner's L-main would shorten the old tunnel's line by a slice.)
 
 The skew of a tunnel over a tunnel below it (in the same vertical stack: the same
 key but the floor, not only the next floor down) is how many slices its extent
@@ -42,13 +44,13 @@ ALONG_X, ALONG_Y = 0, 1  # the direction of a tunnel's line (the first item of i
 class FrontSkewMonitor:
     """The largest lead of a tunnel over a tunnel below it, kept incrementally."""
 
-    __slots__ = ("_pos", "_cells", "_cell_of", "_along_y", "_rows", "_skews", "worst", "now")
+    __slots__ = ("_pos", "_cells", "_cell_of", "_lines", "_rows", "_skews", "worst", "now")
 
     def __init__(self, pos: Sequence[int], names: Sequence[str]) -> None:
         self._pos = pos  # module id -> packed cell (the world's, read only)
         self._cells: dict[tuple[int, int, int], int] = {}  # an L-main's cell -> its id
         self._cell_of: dict[int, tuple[int, int, int]] = {}  # and back (where it became one)
-        self._along_y: set[int] = set()  # the L-mains counted in a tunnel along y too
+        self._lines: dict[int, tuple[bool, bool]] = {}  # L-main -> (along x, along y)
         # tunnel key (direction, stack, floor) -> {place along the line: L-mains there}
         self._rows: dict[tuple[int, int, int], dict[int, int]] = {}
         self._skews: dict[tuple[int, int], int] = {}  # vertical stack -> its skew
@@ -57,9 +59,8 @@ class FrontSkewMonitor:
                 cell = unpack(pos[mid])
                 self._cells[cell] = mid
                 self._cell_of[mid] = cell
-                self._count(_x_line(cell), 1)
         for mid in list(self._cell_of):
-            self._recheck_y(mid)
+            self._recheck(mid, set())
         for stack in {key[:2] for key in self._rows}:
             self._skews[stack] = self._skew(stack)
         self.now = max(self._skews.values(), default=0)
@@ -76,19 +77,22 @@ class FrontSkewMonitor:
             del row[at]
         return key[:2]
 
-    def _recheck_y(self, mid: int) -> tuple[int, int] | None:
-        """Count L-main ``mid`` in a tunnel along y if, and only if, it has another L-main
-        beside it along y; the stack changed, if any."""
+    def _recheck(self, mid: int, touched: set[tuple[int, int]]) -> None:
+        """Count L-main ``mid`` in the tunnels its neighbours say (along x, along y, or
+        both); the stacks that change go into ``touched``."""
         x, y, z = cell = self._cell_of[mid]
         cells = self._cells
-        beside = (x, y - 1, z) in cells or (x, y + 1, z) in cells
-        if beside == (mid in self._along_y):
-            return None
-        if beside:
-            self._along_y.add(mid)
-            return self._count(_y_line(cell), 1)
-        self._along_y.discard(mid)
-        return self._count(_y_line(cell), -1)
+        beside_y = (x, y - 1, z) in cells or (x, y + 1, z) in cells
+        beside_x = (x - 1, y, z) in cells or (x + 1, y, z) in cells
+        now = (beside_x or not beside_y, beside_y)
+        was = self._lines.get(mid, (False, False))
+        if now == was:
+            return
+        self._lines[mid] = now
+        if now[0] != was[0]:
+            touched.add(self._count(_x_line(cell), 1 if now[0] else -1))
+        if now[1] != was[1]:
+            touched.add(self._count(_y_line(cell), 1 if now[1] else -1))
 
     def _skew(self, stack: tuple[int, int]) -> int:
         """The largest lead of a tunnel of this vertical stack over one below it."""
@@ -117,25 +121,23 @@ class FrontSkewMonitor:
                 continue
             if was:  # from the cell it became an L-main in (it may have moved since)
                 cell = self._cell_of[mid]
-                if mid in self._along_y:
-                    self._along_y.discard(mid)
+                along_x, along_y = self._lines.pop(mid)
+                if along_x:
+                    touched.add(self._count(_x_line(cell), -1))
+                if along_y:
                     touched.add(self._count(_y_line(cell), -1))
                 del self._cell_of[mid]
                 del cells[cell]
-                touched.add(self._count(_x_line(cell), -1))
             else:
                 cell = unpack(self._pos[mid])
                 cells[cell] = mid
                 self._cell_of[mid] = cell
-                touched.add(self._count(_x_line(cell), 1))
-            # this L-main and the ones beside it along y may join or leave a tunnel along y
+            # this L-main and the ones beside it may change the tunnels they count in
             x, y, z = cell
-            for c in ((x, y - 1, z), cell, (x, y + 1, z)):
+            for c in (cell, (x, y - 1, z), (x, y + 1, z), (x - 1, y, z), (x + 1, y, z)):
                 other = cells.get(c)
                 if other is not None:
-                    stack = self._recheck_y(other)
-                    if stack is not None:
-                        touched.add(stack)
+                    self._recheck(other, touched)
         if touched:
             skews = self._skews
             for stack in touched:
