@@ -33,6 +33,9 @@ MODELS = [
     ("asynchronous", {"drop": 0.3}),
 ]
 IDS = [f"{m}{'-drop-0.3' if f else ''}" for m, f in MODELS]
+EVERY = {"drop": 0.3, "duplicate": 0.1, "delay_max": 3, "skip_turn": 0.2, "move_delay_max": 3}
+MODELS += [("serial", EVERY), ("asynchronous", {"drop": 0.3, "controller_drop": 0.5})]
+IDS += ["serial-every-fault", "asynchronous-drop-0.3-controller-drop-0.5"]
 TURNS = [("turn-left", "+y"), ("turn-right", "-y")]
 
 
@@ -252,3 +255,21 @@ def test_the_l_child_2_between_the_tunnels_relays_and_answers_for_its_l_group():
     assert (NY, o.JUNCTION, word) in rctx.asked
     relay.on_reply(rctx, NY, o.JUNCTION, (1,))
     assert relay.on_question(rctx, PY, o.JUNCTION, word) == (1,)
+
+
+def test_the_temporary_child_gives_the_corner_its_order_again_and_directs_nobody_while_moving():
+    """A PUSH-REQUEST from the corner's module (an old PUSH-ME order reached it last): the
+    temporary child gives the corner its order again.  While its own move into the corner is
+    under way it directs nobody: beside another tunnel the module beyond the corner is that
+    one's (serial, every fault, seed 3, left: one was sent on along +y and cut off)."""
+    child = turn.TempChild(o.TRUE_FRONT, PY, PX, PZ, 0, NX)
+    ctx = FakeContext(touching=(PX, PZ))
+    child.dirty = False
+    assert child.on_question(ctx, PX, o.PUSH_REQUEST, ()) is None
+    child.on_tick(ctx)
+    assert (PX, o.MOVE_DIRECTION, o.order(o.PUSH_ME, PY, PX, PZ)) in ctx.asked
+    child.moving = True
+    moving = FakeContext(touching=(PX, PZ, NX), changed=(PX,))
+    child.dirty = True
+    child.on_tick(moving)
+    assert moving.asked == []

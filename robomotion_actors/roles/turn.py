@@ -780,6 +780,10 @@ class TempChild(LChild1):
         return LChild1.on_question(self, ctx, face, kind, body)
 
     def on_tick(self, ctx):
+        if self.moving:
+            # On its way into the corner (a move may be slow): it directs nobody, least of all
+            # the module beyond the corner, which beside another tunnel is one of that one's.
+            return
         back, path = self.back, self.side
         ahead = self._free_ahead(ctx)
         if not self.moving and ctx.touching(back) and not ctx.touching(path) and not ahead:
