@@ -17,7 +17,7 @@ import pytest
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
-from robomotion_actors.physics.lattice import NX, NY, PX, PY, PZ, unpack
+from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ, unpack
 from robomotion_actors.roles import Free, LMain, turn
 from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.builders import box
@@ -273,3 +273,20 @@ def test_the_temporary_child_gives_the_corner_its_order_again_and_directs_nobody
     child.dirty = True
     child.on_tick(moving)
     assert moving.asked == []
+
+
+def test_a_free_module_above_is_no_answer_to_the_level_question():
+    """Stacked tunnels: the deciding Y's L-child-1 passes J_LEVEL up; a free module in the place
+    of the L-main above (the level above not yet made there) answers with its J_PULL answer,
+    which is not a no: the L-child-1 asks again (tried for two by two tunnels: read as a no, the
+    inner column's bottom passed its slice and turned one slice late)."""
+    child = turn.LChild1(o.ALT_FRONT, PX, PY, PZ)
+    ctx = FakeContext(touching=(PZ, NZ))
+    word = (turn.J_LEVEL, 1, o.LEFT, 0)
+    assert child.on_question(ctx, NZ, o.JUNCTION, word) is None
+    child.on_reply(ctx, PZ, o.JUNCTION, (0, o.FORWARD, 1))
+    ctx.asked.clear()
+    assert child.on_question(ctx, NZ, o.JUNCTION, word) is None
+    assert (PZ, o.JUNCTION, word) in ctx.asked
+    child.on_reply(ctx, PZ, o.JUNCTION, (0,))
+    assert child.on_question(ctx, NZ, o.JUNCTION, word) == (0,)

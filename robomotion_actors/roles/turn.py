@@ -428,7 +428,9 @@ def level_reply(c, ctx, face: int, body: tuple) -> None:
     if c.child == o.LCHILD2:
         side_relay_reply(c, ctx, face, body)
         return
-    if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
+    if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and len(body) == 3:
+        c.relaying &= ~(3 << _LEVEL_SHIFT)  # a free module in the L-main's place: not yet, again
+    elif face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
         c.relaying = c.relaying & ~(3 << _LEVEL_SHIFT) | (2 if body[0] == 1 else 3) << _LEVEL_SHIFT
 
 
