@@ -1,7 +1,7 @@
 """``robomotion control``: send the external controller's requests live (SPEC 6, 10).
 
     robomotion control reverse [SCENARIO] --after 1.5 [--every 2.0 --times 2]
-    robomotion control turn left|right [SCENARIO] --after 1.0   (one tunnel wide, 1 or 2 high)
+    robomotion control turn left|right [SCENARIO] --after 1.0   (boxes a x 2 x 2|4, a x 4 x 2)
 
 In-process, the scenario is run in the wall-clock model and, beside it on the same asyncio
 loop, a task calls ``Controller.request`` after ``--after`` seconds of wall time (and again
@@ -97,7 +97,8 @@ def turn(
     connect: CONNECT = None,
     key_file: KEY_FILE = None,
 ) -> None:
-    """CHANGE-DIRECTION, live: the robot (one tunnel wide, one or two high) turns left or right."""
+    """CHANGE-DIRECTION, live: the robot (a box a x 2 x 2, a x 2 x 4 or a x 4 x 2) turns left or
+    right."""
     if side not in ("left", "right"):
         fail(f"turn {side}: choose left or right")
     _send(f"turn-{side}", scenario, after, 1.0, 1, seconds_per_step, max_steps, json_out,

@@ -290,3 +290,34 @@ def test_a_free_module_above_is_no_answer_to_the_level_question():
     assert (PZ, o.JUNCTION, word) in ctx.asked
     child.on_reply(ctx, PZ, o.JUNCTION, (0,))
     assert child.on_question(ctx, NZ, o.JUNCTION, word) == (0,)
+
+
+@pytest.mark.parametrize(("side", "leg"), [("left", "+y"), ("right", "-y")])
+def test_a_live_turn_of_two_tunnels_side_by_side_reaches_the_end_of_its_route(side, leg, tmp_path):
+    """``robomotion control turn`` on the wall clock, a box 8 x 4 x 2 told to turn as soon as it
+    starts: both tunnels acknowledge, every step is clean, the robot goes 3 units along +x, then
+    4 along the new axis."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from cli.app import app
+
+    scenario = tmp_path / "wide.toml"
+    scenario.write_text(
+        '[world]\nshape = "box"\nsides = [8, 4, 2]\n[run]\nseed = 1\n'
+        f'[[route]]\ndirection = "+x"\nlength = 3\n[[route]]\ndirection = "{leg}"\nlength = 4\n'
+    )
+    result = CliRunner().invoke(
+        app,
+        [
+            "control", "turn", side, str(scenario), "--after", "0", "--seconds-per-step",
+            "0.002", "--max-steps", "1500", "--json",
+        ],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    m = json.loads(result.output)
+    [record] = m["control"]
+    assert record["request"] == f"turn-{side}" and record["acknowledged"] is not None
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
