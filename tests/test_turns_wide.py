@@ -17,7 +17,7 @@ import pytest
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
-from robomotion_actors.physics.lattice import NX, NY, PX, PY, PZ, unpack
+from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ, unpack
 from robomotion_actors.roles import Free, LMain, turn
 from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.builders import box
@@ -33,6 +33,9 @@ MODELS = [
     ("asynchronous", {"drop": 0.3}),
 ]
 IDS = [f"{m}{'-drop-0.3' if f else ''}" for m, f in MODELS]
+EVERY = {"drop": 0.3, "duplicate": 0.1, "delay_max": 3, "skip_turn": 0.2, "move_delay_max": 3}
+MODELS += [("serial", EVERY), ("asynchronous", {"drop": 0.3, "controller_drop": 0.5})]
+IDS += ["serial-every-fault", "asynchronous-drop-0.3-controller-drop-0.5"]
 TURNS = [("turn-left", "+y"), ("turn-right", "-y")]
 
 
@@ -252,3 +255,69 @@ def test_the_l_child_2_between_the_tunnels_relays_and_answers_for_its_l_group():
     assert (NY, o.JUNCTION, word) in rctx.asked
     relay.on_reply(rctx, NY, o.JUNCTION, (1,))
     assert relay.on_question(rctx, PY, o.JUNCTION, word) == (1,)
+
+
+def test_the_temporary_child_gives_the_corner_its_order_again_and_directs_nobody_while_moving():
+    """A PUSH-REQUEST from the corner's module (an old PUSH-ME order reached it last): the
+    temporary child gives the corner its order again.  While its own move into the corner is
+    under way it directs nobody: beside another tunnel the module beyond the corner is that
+    one's (serial, every fault, seed 3, left: one was sent on along +y and cut off)."""
+    child = turn.TempChild(o.TRUE_FRONT, PY, PX, PZ, 0, NX)
+    ctx = FakeContext(touching=(PX, PZ))
+    child.dirty = False
+    assert child.on_question(ctx, PX, o.PUSH_REQUEST, ()) is None
+    child.on_tick(ctx)
+    assert (PX, o.MOVE_DIRECTION, o.order(o.PUSH_ME, PY, PX, PZ)) in ctx.asked
+    child.moving = True
+    moving = FakeContext(touching=(PX, PZ, NX), changed=(PX,))
+    child.dirty = True
+    child.on_tick(moving)
+    assert moving.asked == []
+
+
+def test_a_free_module_above_is_no_answer_to_the_level_question():
+    """Stacked tunnels: the deciding Y's L-child-1 passes J_LEVEL up; a free module in the place
+    of the L-main above (the level above not yet made there) answers with its J_PULL answer,
+    which is not a no: the L-child-1 asks again (tried for two by two tunnels: read as a no, the
+    inner column's bottom passed its slice and turned one slice late)."""
+    child = turn.LChild1(o.ALT_FRONT, PX, PY, PZ)
+    ctx = FakeContext(touching=(PZ, NZ))
+    word = (turn.J_LEVEL, 1, o.LEFT, 0)
+    assert child.on_question(ctx, NZ, o.JUNCTION, word) is None
+    child.on_reply(ctx, PZ, o.JUNCTION, (0, o.FORWARD, 1))
+    ctx.asked.clear()
+    assert child.on_question(ctx, NZ, o.JUNCTION, word) is None
+    assert (PZ, o.JUNCTION, word) in ctx.asked
+    child.on_reply(ctx, PZ, o.JUNCTION, (0,))
+    assert child.on_question(ctx, NZ, o.JUNCTION, word) == (0,)
+
+
+@pytest.mark.parametrize(("side", "leg"), [("left", "+y"), ("right", "-y")])
+def test_a_live_turn_of_two_tunnels_side_by_side_reaches_the_end_of_its_route(side, leg, tmp_path):
+    """``robomotion control turn`` on the wall clock, a box 8 x 4 x 2 told to turn as soon as it
+    starts: both tunnels acknowledge, every step is clean, the robot goes 3 units along +x, then
+    4 along the new axis."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from cli.app import app
+
+    scenario = tmp_path / "wide.toml"
+    scenario.write_text(
+        '[world]\nshape = "box"\nsides = [8, 4, 2]\n[run]\nseed = 1\n'
+        f'[[route]]\ndirection = "+x"\nlength = 3\n[[route]]\ndirection = "{leg}"\nlength = 4\n'
+    )
+    result = CliRunner().invoke(
+        app,
+        [
+            "control", "turn", side, str(scenario), "--after", "0", "--seconds-per-step",
+            "0.002", "--max-steps", "1500", "--json",
+        ],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    m = json.loads(result.output)
+    [record] = m["control"]
+    assert record["request"] == f"turn-{side}" and record["acknowledged"] is not None
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]

@@ -479,7 +479,9 @@ def level_reply(c, ctx, face: int, body: tuple) -> None:
     if c.child == o.LCHILD2:
         side_relay_reply(c, ctx, face, body)
         return
-    if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
+    if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and len(body) == 3:
+        c.relaying &= ~(3 << _LEVEL_SHIFT)  # a free module in the L-main's place: not yet, again
+    elif face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
         c.relaying = c.relaying & ~(3 << _LEVEL_SHIFT) | (2 if body[0] == 1 else 3) << _LEVEL_SHIFT
 
 
@@ -831,6 +833,10 @@ class TempChild(LChild1):
         return LChild1.on_question(self, ctx, face, kind, body)
 
     def on_tick(self, ctx):
+        if self.moving:
+            # On its way into the corner (a move may be slow): it directs nobody, least of all
+            # the module beyond the corner, which beside another tunnel is one of that one's.
+            return
         back, path = self.back, self.side
         ahead = self._free_ahead(ctx)
         if not self.moving and ctx.touching(back) and not ctx.touching(path) and not ahead:
