@@ -644,25 +644,35 @@ def test_ctrl_c_stops_the_launcher_and_every_process_it_started(tmp_path):
         extra=f'listen = ["tcp/127.0.0.1:{port}"]\nkey_file = "{tmp_path / "key"}"',
     )  # fmt: skip
     trace = tmp_path / "t.jsonl"
+    args = ["run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(trace)]
+    code, _, err = interrupt_at_round(args, port, tmp_path / "key", run_id, 3)
+    assert code == 130
+    assert [x for x in err.splitlines() if x.strip()] == [
+        "robomotion: interrupted; no results written"
+    ]
+    assert not trace.exists()
+
+
+def interrupt_at_round(
+    args: list[str], port: int, key_file: Path, run_id: str, k: int
+) -> tuple[int, str, str]:
+    """Start ``robomotion ARGS`` (a run whose authority listens on ``port``), SIGINT it once
+    its round ``k`` is under way, and check that no process of the run is left; its exit
+    code, standard output and standard error."""
     p = subprocess.Popen(
-        [*CLI, "run", str(s), "--transport", "zenoh", "--hosts", "2", "--trace", str(trace)],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [*CLI, *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
-        secret = hashlib.sha256((tmp_path / "key").read_bytes().strip()).digest()
-        wait_for_round(f"tcp/127.0.0.1:{port}", run_id, secret, 3)
+        secret = hashlib.sha256(key_file.read_bytes().strip()).digest()
+        wait_for_round(f"tcp/127.0.0.1:{port}", run_id, secret, k)
         p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=10)
+        out, err = p.communicate(timeout=15)
     finally:
         if p.poll() is None:
             p.kill()
             p.communicate()
         assert_nothing_left(run_id)
-    assert p.returncode == 130
-    assert [x for x in err.splitlines() if x.strip()] == [
-        "robomotion: interrupted; no results written"
-    ]
-    assert not trace.exists()
+    return p.returncode, out, err
 
 
 @pytest.mark.slow
@@ -1127,22 +1137,10 @@ def test_ctrl_c_stops_robomotion_control_over_zenoh_and_every_process_it_started
         f'[zenoh]\nrun_id = "{run_id}"\nlisten = ["tcp/127.0.0.1:{port}"]\n'
         f'key_file = "{tmp_path / "key"}"\n'
     )  # fmt: skip
-    p = subprocess.Popen(
-        [*CLI, "control", "reverse", str(s), "--transport", "zenoh", "--hosts", "2",
-         "--after", "0.2", "--every", "0.3", "--times", "5", "--json"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        secret = hashlib.sha256((tmp_path / "key").read_bytes().strip()).digest()
-        wait_for_round(f"tcp/127.0.0.1:{port}", run_id, secret, 20)
-        p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=15)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.communicate()
-        assert_nothing_left(run_id)
-    assert p.returncode == 130, err
+    args = ["control", "reverse", str(s), "--transport", "zenoh", "--hosts", "2",
+            "--after", "0.2", "--every", "0.3", "--times", "5", "--json"]  # fmt: skip
+    code, out, err = interrupt_at_round(args, port, tmp_path / "key", run_id, 20)
+    assert code == 130, err
     assert [x for x in err.splitlines() if x.strip()] == [
         "robomotion: interrupted; no results written"
     ]
