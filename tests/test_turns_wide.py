@@ -81,7 +81,8 @@ def test_two_tunnels_side_by_side_turn_two_slices_apart_and_travel_on_side_by_si
     request acknowledged, no violation, no deadlock, front skew at most 1, the trace verifies.
     Afterwards both old sections (and the inner junction's rows behind the outer one) are gone
     and the tunnels are aligned: every module of the outer tunnel is in x in {d-1, d}, every
-    module of the inner one in x in {d+1, d+2}, z in {0, 1}."""
+    module of the inner one in x in {d+1, d+2}, z in {0, 1}, and their ends along the new axis
+    are at most one row apart (side by side in the new frame, each waiting for the other)."""
     sim, outcome, summary, deciders = wide_route(model, faults, tmp_path, kind, leg)
     m = outcome.metrics
     assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
@@ -96,6 +97,8 @@ def test_two_tunnels_side_by_side_turn_two_slices_apart_and_travel_on_side_by_si
         columns = (d - 1, d) if tunnel(mid) == outer else (d + 1, d + 2)
         assert x in columns and z in (0, 1), (mid, (x, y, z))
         assert y >= 2 if kind == "turn-left" else y <= 1, (mid, (x, y, z))
+    ys = [[c[1] for mid, c in enumerate(cells) if tunnel(mid) == t] for t in (0, 1)]
+    assert abs(min(ys[0]) - min(ys[1])) <= 1 and abs(max(ys[0]) - max(ys[1])) <= 1, ys
 
 
 @pytest.mark.slow
@@ -321,3 +324,23 @@ def test_a_live_turn_of_two_tunnels_side_by_side_reaches_the_end_of_its_route(si
     assert record["request"] == f"turn-{side}" and record["acknowledged"] is not None
     assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
     assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
+
+
+@pytest.mark.slow
+def test_two_tunnels_side_by_side_stay_together_on_a_long_leg_after_the_turn():
+    """Box 8 x 4 x 2, serial, turned left at step 30, 1500 steps (more than 100 units along +y):
+    no violation, and the two new sections are still side by side, their ends at most 2 rows
+    apart.  (Without the side neighbours in the new frame, each section going as a lone
+    tunnel, they had drifted 9 rows apart by then, and a box 4 x 4 x 2 came apart in two.)"""
+    from robomotion_actors.runs.sim import Simulation
+
+    for a, steps in ((8, 1500), (4, 700)):
+        sim = Simulation(
+            box(a, 4, 2), seed=1, goal=None, max_steps=steps, control=[("turn-left", 30, None)]
+        )
+        outcome = asyncio.run(sim.run())
+        assert outcome.violations == [] and not outcome.metrics["deadlock"], a
+        cells = [unpack(p) for p in sim.runtime.world.pos]
+        ys = [[c[1] for mid, c in enumerate(cells) if tunnel(mid) == t] for t in (0, 1)]
+        assert min(ys[0]) > 40 if a == 8 else min(ys[0]) > 20, (a, ys)
+        assert abs(min(ys[0]) - min(ys[1])) <= 2 and abs(max(ys[0]) - max(ys[1])) <= 2, (a, ys)

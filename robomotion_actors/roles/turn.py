@@ -286,7 +286,7 @@ class JunctionG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, self.tdir, self.rev, self.nfwd, self.nside)
-        nb = self.flags & VERTICAL
+        nb = self.flags & VERTICAL | new_side(self.flags)
         ctx.ask(self.side, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         ctx.stay_awake()
 
@@ -295,7 +295,8 @@ class JunctionG(LMain):
             if self.flags & _SIDE_WAIT and not self.flags & _GONE:
                 return  # the outer of two side by side: the inner one's old section is behind
             inner = self.flags & _SIDE_INNER
-            self.flags = o.initial_flags(self.flags & VERTICAL)
+            side = o.HAS_RIGHT if self.flags & _SIDE_WAIT else 0  # the inner tunnel, beside
+            self.flags = o.initial_flags(self.flags & VERTICAL | side)
             self.fwd, self.side = self.nfwd, self.nside
             self.status = o.BACKEND
             self.phase = B_WAIT
@@ -338,6 +339,10 @@ class Headless(Role):
             return (1,)  # the outer tunnel's Y: an L-group of it stood at this slice
         if kind == o.JUNCTION and body and body[0] == J_GONE:
             return gone_relay(ctx, face, body)
+        if kind == o.ASM_READY:
+            # From the inner tunnel's new row beside it: this junction row is complete (its
+            # eight cells are all there), whatever frame its L-main is in yet.
+            return (body[0],)
         return None
 
 
@@ -480,6 +485,10 @@ class Puller(LMain):
     ) -> None:
         LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(nb), False, rev)
         self.flags |= nb & _SIDE_WAIT  # the outer tunnel's: the inner one's old section behind
+        if nb & o.HAS_LEFT:
+            # The inner tunnel's: beside it is its own old section, no column to wait for; the
+            # rows its front makes have the outer tunnel's beside them (INIT-LMAIN).
+            self.flags |= o.ASM_LEFT
         self.turn = count
         self.ofwd = ofwd
         self.oside = oside
@@ -564,9 +573,11 @@ class RightG(LMain):
         nb = m.flags & VERTICAL
         LMain.__init__(self, nfwd, m.fwd, m.up, o.TRUE_FRONT, o.initial_flags(nb), False, m.rev)
         if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
-            self.flags |= _SIDE_WAIT  # the outer of two tunnels side by side (roles/turn.py)
+            # The outer of two tunnels side by side: the inner one beside it in the new frame.
+            self.flags = o.initial_flags(nb | o.HAS_RIGHT) | _SIDE_WAIT
         elif side_k(m) >= 0:
-            self.flags |= _SIDE_INNER  # the inner one
+            # The inner one: the rows its front makes have the outer one's beside them.
+            self.flags |= _SIDE_INNER | o.HAS_LEFT | o.ASM_LEFT
         self.turn = count
         self.ofwd, self.oside = m.fwd, m.side
         self.gstat = o.MIDDLE
@@ -574,7 +585,9 @@ class RightG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, 0, self.rev, self.fwd, self.side)
-        nb = self.flags & VERTICAL | self.flags & _SIDE_WAIT
+        nb = self.flags & (VERTICAL | _SIDE_WAIT)
+        if self.flags & _SIDE_WAIT:
+            nb |= o.HAS_RIGHT  # the PULLER's row: the inner tunnel's beside it
         ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
         ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         LMain.on_start(self, ctx)
@@ -1116,6 +1129,14 @@ _SIDE_WAIT = 1 << 15  # L-main flags: the outer junction's (R0 or PULLER), waiti
 _GONE = 1 << 16  # L-main flags: J_GONE came
 _SIDE_INNER = 1 << 17  # L-main flags: the inner junction's G (tells J_GONE once clear)
 _GONE_K = 18  # L-main flags, 2 bits: k + 1 of the J_GONE being passed on (0: none)
+
+
+def new_side(flags: int) -> int:
+    """The neighbour a junction's PULLER row has in the new frame: the outer tunnel's, the inner
+    one to its right (``+x``, the new side); the inner one's, the outer one's rows to its left."""
+    if flags & _SIDE_WAIT:
+        return o.HAS_RIGHT
+    return o.HAS_LEFT if flags & _SIDE_INNER else 0
 
 
 def gone(m: LMain, ctx, k: int) -> None:
