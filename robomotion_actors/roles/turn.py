@@ -62,7 +62,9 @@ the inner tunnel, L-main to L-main or in INIT-LMAIN, and the one told 0 is the i
 the outer tunnel has an L-group at its slice (J_PROBE).  The inner L-groups from the slice behind
 the outer ``Y`` on drop their outer neighbour.  The outer junction's back row takes the backend
 status of its new section only once the inner tunnel's old section, beside it, is gone (J_GONE,
-from the inner junction's ``G``).
+from the inner junction's ``G``).  In the new frame the two sections are side neighbours (new side
+``+x``: the outer one's rows ``HAS_RIGHT``, those the inner front makes ``HAS_LEFT``), so the
+inner front waits for the outer columns and the outer back for the inner one.
 
 Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, both at once,
 a REVERSE-DIRECTION during or after a turn, a second turn.
