@@ -5,6 +5,9 @@ cimport cython
 from .world cimport World
 
 
+cdef bint COMPILED
+
+
 cdef class Authority:
     # Like a plain class: other attributes can be set on it, and weakly referenced.
     cdef dict __dict__
@@ -15,7 +18,7 @@ cdef class Authority:
     cdef public long long step, granted, aborted, actuations
     cdef public list _last, moves
     cdef public set changed
-    cdef public object denied, kinds, on_move, on_abort
+    cdef public object denied, kinds, on_move, on_abort, _space
 
     cpdef begin_step(self, long long t)
     cpdef end_step(self, long long t)

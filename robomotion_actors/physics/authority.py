@@ -15,6 +15,13 @@ from .lattice import DELTA
 from .rules import CONVEX, PULL, PUSH, SLIDE
 from .world import World
 
+try:
+    import cython
+
+    COMPILED = cython.compiled
+except ImportError:  # pure Python without Cython installed
+    COMPILED = False
+
 ALREADY_MOVED = "already moved this step"
 BUSY = "module is in a move"
 PARTNER_BUSY = "partner already moved or is in a move"
@@ -55,6 +62,9 @@ class Authority:
     def __init__(self, world: World, *, convex_transitions: bool = False) -> None:
         self.world = world
         self.occ = world.occ
+        # What the move rules read occupancy from: compiled, the world itself (its
+        # grid answers ``in`` by index arithmetic); else the dict.
+        self._space = world if COMPILED else world.occ
         self.convex = convex_transitions
         self.step = 0
         self._last = [-1] * world.n  # step of each module's latest move
@@ -109,7 +119,7 @@ class Authority:
         if kind == CONVEX and not self.convex:
             return rules.CONVEX_DISABLED
         c = self.world.pos[mid]
-        why = rules.legality(self.occ, c, face, kind, b)
+        why = rules.legality(self._space, c, face, kind, b)
         if why is not None:
             return why
         step = DELTA[face]
@@ -117,14 +127,14 @@ class Authority:
             target = c + step + DELTA[b]  # type: ignore[index]
             return RESERVED if reserved and target in reserved else None
         if kind == PUSH:
-            partner = self.occ[c + step]
+            partner = self.world.at(c + step)
             if self._last[partner] == self.step or (busy and partner in busy):
                 return PARTNER_BUSY
             return RESERVED if reserved and c + 2 * step in reserved else None
         if reserved and c + step in reserved:
             return RESERVED
         if kind == PULL:
-            partner = self.occ[c - step]
+            partner = self.world.at(c - step)
             if self._last[partner] == self.step or (busy and partner in busy):
                 return PARTNER_BUSY
         return None
@@ -186,7 +196,7 @@ class Authority:
         self._busy.pop(p.mid, None)
         if partner >= 0 and self._busy.get(partner) is p:
             del self._busy[partner]
-        if rules.legality(self.occ, c, p.face, p.kind, p.b) is not None:
+        if rules.legality(self._space, c, p.face, p.kind, p.b) is not None:
             self.aborted += 1
             self.denied[ABORTED] += 1
             if self.on_abort is not None:
@@ -209,7 +219,7 @@ class Authority:
             self.actuations += 1
         elif kind == PUSH:
             dst = c + step
-            partner = self.occ[dst]
+            partner = world.at(dst)
             world.relocate(partner, dst + step)
             world.relocate(mid, dst)
             changed.add(c)
@@ -219,7 +229,7 @@ class Authority:
             self.actuations += 2
         elif kind == PULL:
             dst = c + step
-            partner = self.occ[c - step]
+            partner = world.at(c - step)
             world.relocate(mid, dst)
             world.relocate(partner, c)
             changed.add(c - step)

@@ -2,12 +2,22 @@
 
 cimport cython
 
+cdef long long _MASK, _YSHIFT, _ZSHIFT
+cdef bint COMPILED
+
 
 cdef class World:
     cdef public dict occ
-    cdef public list pos
+    cdef public list pos, grid
     cdef public long long sum_x
     cdef public Py_ssize_t n
+    cdef public long long _gx, _gy, _nx, _ny, _nz
 
-    @cython.locals(src=cython.longlong)
+    @cython.locals(src=cython.longlong, i=Py_ssize_t)
     cpdef relocate(self, Py_ssize_t mid, long long dest)
+    @cython.locals(i=Py_ssize_t)
+    cpdef Py_ssize_t at(self, long long c) except -2
+    @cython.locals(x=cython.longlong, y=cython.longlong, z=cython.longlong)
+    cdef inline Py_ssize_t _index(self, long long c) noexcept
+    @cython.locals(mid=Py_ssize_t, grid=list, pos=list)
+    cpdef _fit(self, long long extra)

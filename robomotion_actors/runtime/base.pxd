@@ -4,8 +4,13 @@ cimport cython
 
 from protocols.qr cimport Endpoint
 
+from ..physics.world cimport World
+
 from .actor cimport Module
 from .context cimport Context
+
+
+cdef bint COMPILED
 
 
 cdef class Runtime:
@@ -17,6 +22,7 @@ cdef class Runtime:
     cdef public dict _occ
     cdef public bint _lossy, _direct, _instant
     cdef public Context ctx
+    cdef public World _world
     cdef public long long t
     cdef public long long sent, delivered, dropped, unroutable, overflow, link_broken, stale, turns
     cdef public long long controller_delivered, controller_dropped
@@ -27,7 +33,7 @@ cdef class Runtime:
     cpdef request_move(self, Module m, int face, kind, b)
     @cython.locals(ep=Endpoint)
     cpdef endpoint(self, Module m)
-    @cython.locals(face_in=int)
+    @cython.locals(face_in=int, c=cython.longlong, step=cython.longlong, dest=Py_ssize_t)
     cpdef send(self, Module m, int face, env)
     cpdef _post(self, src, stamp, dest, face_in, env, long long extra)
     cpdef deliver(self, src, stamp, dest, face, env)
@@ -44,5 +50,7 @@ cdef class Runtime:
     @cython.locals(m=Module)
     cpdef _notify(self, Py_ssize_t mid, int how)
     @cython.locals(nm=Module, modules=list, occ=dict, arrived=bint, bit=cython.longlong,
-                   ep=Endpoint)
+                   ep=Endpoint, world=World, src=cython.longlong, dst=cython.longlong,
+                   c0=cython.longlong, c1=cython.longlong, c2=cython.longlong, k=int, j=int,
+                   c=cython.longlong, f=int, delta=cython.longlong, nb=Py_ssize_t, face=int)
     cpdef _on_move(self, move)

@@ -20,10 +20,15 @@ from ..transport import FaultPolicy, Faults, InProcessTransport, Transport
 from .actor import ABORTED, MOVED, PULLED, PUSHED, Module, Role
 from .context import Context
 
+try:
+    import cython
+
+    COMPILED = cython.compiled
+except ImportError:  # pure Python without Cython installed
+    COMPILED = False
+
 TELL = int(Tag.TELL)
 CONTROLLER_FACE = 6  # where the external controller's broadcasts arrive (not a face)
-# For each neighbour of a changed cell: the offset to it, and its face that senses the cell.
-_SENSORS = tuple((DELTA[f], OPPOSITE[f], 1 << OPPOSITE[f]) for f in range(6))
 
 
 class Runtime:
@@ -70,6 +75,7 @@ class Runtime:
         )
         self._pos = world.pos
         self._occ = world.occ
+        self._world = world
         self.retry_every = retry_every
         self.ctx = Context(self)
         self.t = 0
@@ -117,8 +123,13 @@ class Runtime:
     def send(self, m: Module, face: int, env: tuple) -> None:
         """The physical link: the envelope goes to the module touching ``face``."""
         self.sent += 1
-        dest = self._occ.get(self._pos[m.id] + DELTA[face])
-        if dest is None:
+        if COMPILED:  # (the world's grid: index arithmetic, no hash probe)
+            c = self._pos[m.id]
+            step = DELTA[face]
+            dest = self._world.at(c + step)
+        else:
+            dest = self._occ.get(self._pos[m.id] + DELTA[face], -1)
+        if dest < 0:
             self.dropped += 1
             self.unroutable += 1
             return
@@ -315,28 +326,38 @@ class Runtime:
         self._notify(move.mid, MOVED)
         if move.partner >= 0:
             self._notify(move.partner, PUSHED if move.kind == PUSH else PULLED)
-        occ = self.world.occ
         modules = self.modules
-        wake = self.wake
-        src, dst = move.src, move.dst
-        if move.kind == PULL:
-            cells: tuple[int, ...] = (src - (dst - src), src, dst)
-        elif move.kind == PUSH:
-            cells = (src, dst, dst + (dst - src))
+        world = self._world
+        occ = self._occ
+        src = move.src
+        dst = move.dst
+        kind = move.kind
+        # The cells whose occupancy changed: the mover's two, and the partner's.
+        if kind == PULL:
+            c0, c1, c2, k = src - (dst - src), src, dst, 3
+        elif kind == PUSH:
+            c0, c1, c2, k = src, dst, dst + (dst - src), 3
         else:
-            cells = (src, dst)
-        for c in cells:
-            arrived = c in occ
-            for delta, face, bit in _SENSORS:
-                nb = occ.get(c + delta)
-                if nb is not None:
+            c0, c1, c2, k = src, dst, 0, 2
+        for j in range(k):
+            c = c0 if j == 0 else (c1 if j == 1 else c2)
+            arrived = world.at(c) >= 0 if COMPILED else c in occ
+            for f in range(6):
+                delta = DELTA[f]
+                if COMPILED:
+                    nb = world.at(c + delta)
+                else:
+                    nb = occ.get(c + delta, -1)
+                if nb >= 0:
+                    face = OPPOSITE[f]
+                    bit = 1 << face
                     nm = modules[nb]
                     nm.sensed |= bit
                     ep = nm.ep
                     if ep is not None and ep.remembered & bit:
                         ep.forget(face)  # another neighbour there now
                     if (nm.watch if arrived else nm.watch_gone) & bit:
-                        wake(nm)
+                        self.wake(nm)
 
     # -- figures --------------------------------------------------------------------------
     def counters(self) -> dict[str, int]:

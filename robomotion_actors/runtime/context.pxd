@@ -1,7 +1,14 @@
 # Cython declarations for context.py (read only when the runtime is compiled).
 
+cimport cython
+
+from ..physics.world cimport World
+
 from .actor cimport Module
 from .base cimport Runtime
+
+
+cdef bint COMPILED
 
 
 cdef class Context:
@@ -9,7 +16,9 @@ cdef class Context:
     cdef public Module _m
     cdef public list _pos
     cdef public dict _occ
+    cdef public World _world
 
     # ``send`` stays ``def``: it is handed around as a bound method.
     cpdef tell(self, int face, kind, body=*)
+    @cython.locals(c=cython.longlong, step=cython.longlong)
     cpdef bint touching(self, int face) except -1

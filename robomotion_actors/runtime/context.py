@@ -14,6 +14,13 @@ from protocols.messages import TELL
 
 from ..physics.lattice import DELTA
 
+try:
+    import cython
+
+    COMPILED = cython.compiled
+except ImportError:  # pure Python without Cython installed
+    COMPILED = False
+
 if TYPE_CHECKING:
     from .actor import Module, Role
     from .base import Runtime
@@ -22,7 +29,7 @@ if TYPE_CHECKING:
 class Context:
     """Bound by the runtime to the module whose turn it is."""
 
-    __slots__ = ("_rt", "_m", "_pos", "_occ")
+    __slots__ = ("_rt", "_m", "_pos", "_occ", "_world")
 
     def __init__(self, runtime: Runtime) -> None:
         self._rt = runtime
@@ -30,6 +37,7 @@ class Context:
         # The sensors' view: kept here only so that sensing is one lookup.
         self._pos = runtime.world.pos
         self._occ = runtime.world.occ
+        self._world = runtime.world
 
     # -- messages -----------------------------------------------------------------------
     def send(self, face: int, env: tuple) -> None:
@@ -63,6 +71,10 @@ class Context:
     # -- sensing ------------------------------------------------------------------------
     def touching(self, face: int) -> bool:
         """Does a module touch this module's ``face``?"""
+        if COMPILED:  # (the world's grid: index arithmetic, no hash probe)
+            c = self._pos[self._m.id]
+            step = DELTA[face]
+            return self._world.at(c + step) >= 0
         return self._pos[self._m.id] + DELTA[face] in self._occ
 
     def contact_changed(self, face: int) -> bool:
