@@ -16,7 +16,7 @@ import gc
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-YOUNG_THRESHOLD = 10_000  # allocations between young collections (CPython's default: 700)
+YOUNG_THRESHOLD = 100_000  # allocations between young collections (CPython's default: 700)
 
 
 @contextmanager

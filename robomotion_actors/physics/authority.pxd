@@ -16,6 +16,8 @@ cdef class Authority:
     cdef public dict occ, _busy, _reserved, _due
     cdef public bint convex
     cdef public long long step, granted, aborted, actuations
+    cdef public long long _ver, _ok_mid, _ok_face, _ok_ver, _ok_world
+    cdef public object _ok_kind, _ok_b
     cdef public list _last, moves
     cdef public set changed
     cdef public object denied, kinds, on_move, on_abort, _space
@@ -23,9 +25,10 @@ cdef class Authority:
     cpdef begin_step(self, long long t)
     cpdef end_step(self, long long t)
     cpdef set take_changed(self)
+    cpdef check(self, Py_ssize_t mid, int face, kind=*, b=*)
     @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t, busy=dict,
                    reserved=dict)
-    cpdef check(self, Py_ssize_t mid, int face, kind=*, b=*)
+    cpdef _judge(self, Py_ssize_t mid, int face, kind, b)
     @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t)
     cpdef request(self, Py_ssize_t mid, int face, kind=*, b=*, long long duration=*,
                   bint deferred=*)

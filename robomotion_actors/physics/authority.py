@@ -80,11 +80,22 @@ class Authority:
         self.kinds: Counter[str] = Counter()
         self.on_move = None  # optional callback(Move) for sensing notifications
         self.on_abort = None  # optional callback(module id) when a delayed move is aborted
+        # The latest check that found a move possible, and the state it was judged in
+        # (``_ver`` counts this authority's changes, ``World.version`` the world's): a
+        # request for that very move in that same state needs no second judgement.
+        self._ver = 0
+        self._ok_mid = -1
+        self._ok_face = -1
+        self._ok_kind = None
+        self._ok_b = None
+        self._ok_ver = -1
+        self._ok_world = -1
 
     # -- time ---------------------------------------------------------------------------
     def begin_step(self, t: int) -> None:
         """Start time step ``t``."""
         self.step = t
+        self._ver += 1
         self.moves = []
 
     def end_step(self, t: int) -> None:
@@ -111,6 +122,26 @@ class Authority:
 
     def check(self, mid: int, face: int, kind: str = SLIDE, b: int | None = None) -> str | None:
         """Why module ``mid`` could not make this move now, or ``None`` if it could."""
+        if (
+            mid == self._ok_mid
+            and face == self._ok_face
+            and kind is self._ok_kind
+            and b is self._ok_b
+            and self._ok_ver == self._ver
+            and self._ok_world == self.world.version
+        ):
+            return None  # judged possible just now, and nothing changed since
+        why = self._judge(mid, face, kind, b)
+        if why is None and kind != CONVEX:
+            self._ok_mid = mid
+            self._ok_face = face
+            self._ok_kind = kind
+            self._ok_b = b
+            self._ok_ver = self._ver
+            self._ok_world = self.world.version
+        return why
+
+    def _judge(self, mid: int, face: int, kind: str, b: int | None) -> str | None:
         if self._last[mid] == self.step:
             return ALREADY_MOVED
         busy, reserved = self._busy, self._reserved  # (both empty unless moves are slow)
@@ -160,6 +191,7 @@ class Authority:
             self.denied[why] += 1
             return why
         self.granted += 1
+        self._ver += 1
         if duration <= 1 and not deferred:
             self._apply(mid, face, kind, b)
             return None
@@ -184,6 +216,7 @@ class Authority:
         return None
 
     def _complete(self, p: _Pending) -> None:
+        self._ver += 1
         for cell in p.cells:
             del self._reserved[cell]
         c = self.world.pos[p.mid]
@@ -244,6 +277,7 @@ class Authority:
             changed.add(dst)
             self.actuations += 1
         self._last[mid] = t
+        self._ver += 1
         self.kinds[kind] += 1
         move = Move(mid, c, dst, kind, partner)
         self.moves.append(move)

@@ -8,8 +8,9 @@ cdef bint COMPILED
 
 cdef class World:
     cdef public dict occ
-    cdef public list pos, grid
-    cdef public long long sum_x
+    cdef public list pos
+    cdef public int[::1] grid
+    cdef public long long sum_x, version
     cdef public Py_ssize_t n
     cdef public long long _gx, _gy, _nx, _ny, _nz
 
@@ -19,5 +20,5 @@ cdef class World:
     cpdef Py_ssize_t at(self, long long c) except -2
     @cython.locals(x=cython.longlong, y=cython.longlong, z=cython.longlong)
     cdef inline Py_ssize_t _index(self, long long c) noexcept
-    @cython.locals(mid=Py_ssize_t, grid=list, pos=list)
+    @cython.locals(mid=Py_ssize_t, grid="int[::1]", pos=list)
     cpdef _fit(self, long long extra)

@@ -4,7 +4,7 @@ The world is plain data.  Only the lattice authority writes it; the invariant
 monitors, the trace writer and the metrics read it.  Roles never see it.
 
 Occupancy is kept twice: ``occ`` (a dict, the reference every reader may use)
-and, for the compiled hot paths, ``grid``: a flat list over a box that holds
+and, for the compiled hot paths, ``grid``: a flat array over a box that holds
 every module, one entry a cell (the module id, or -1), so that a sensing
 lookup is index arithmetic instead of a hash probe.  The box grows when a
 module would leave it.
@@ -12,6 +12,7 @@ module would leave it.
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterable
 
 from .lattice import BITS, MASK, pack, unpack
@@ -33,7 +34,7 @@ class World:
     """Occupancy of the lattice: ``occ`` maps a packed cell to a module id and
     ``pos`` maps a module id to its packed cell."""
 
-    __slots__ = ("occ", "pos", "sum_x", "n", "grid", "_gx", "_gy", "_nx", "_ny", "_nz")
+    __slots__ = ("occ", "pos", "sum_x", "n", "version", "grid", "_gx", "_gy", "_nx", "_ny", "_nz")
 
     def __init__(self, cells: Iterable[tuple[int, int, int]]) -> None:
         self.pos: list[int] = []
@@ -50,10 +51,16 @@ class World:
             sum_x += x
         self.n = len(self.pos)
         self.sum_x = sum_x
-        self.grid: list[int] = []
+        self.version = 0  # counts the relocations
+        self.grid = array("i")
         self._gx = self._gy = 0
         self._nx = self._ny = self._nz = 0
         self._fit(-1)
+
+    def __reduce__(self):
+        # (The grid is rebuilt from ``pos``; ``pos`` and ``occ`` go as they are, so that
+        # whoever shares them with the world still does after unpickling.)
+        return (_restore, (self.pos, self.occ, self.sum_x, self.n, self.version))
 
     def position(self, mid: int) -> tuple[int, int, int]:
         """The ``(x, y, z)`` of module ``mid``."""
@@ -70,6 +77,7 @@ class World:
         self.occ[dest] = mid
         self.pos[mid] = dest
         self.sum_x += (dest & MASK) - (src & MASK)
+        self.version += 1
         i = self._index(dest)
         if i < 0:
             self._fit(dest)  # (``pos`` already says where everyone is)
@@ -107,7 +115,7 @@ class World:
         pos = self.pos
         cells = pos if extra < 0 else [*pos, extra]
         if not cells:
-            self.grid = []
+            self.grid = array("i")
             self._nx = self._ny = self._nz = 0
             return
         xs = [c & MASK for c in cells]
@@ -123,7 +131,19 @@ class World:
         self._nx = x1 - x0 + 1 + 2 * mx
         self._ny = y1 - y0 + 1 + 2 * my
         self._nz = z1 + 3 + z1 // 4
-        grid = [-1] * (self._nx * self._ny * self._nz)
+        grid = array("i", [-1]) * (self._nx * self._ny * self._nz)
         for mid in range(len(pos)):
             grid[self._index(pos[mid])] = mid
         self.grid = grid
+
+
+def _restore(pos: list[int], occ: dict[int, int], sum_x: int, n: int, version: int) -> World:
+    """A pickled world back (see ``World.__reduce__``)."""
+    world = World(())
+    world.pos = pos
+    world.occ = occ
+    world.sum_x = sum_x
+    world.n = n
+    world.version = version
+    world._fit(-1)
+    return world
