@@ -30,7 +30,9 @@ from .messages import MAX_CORR, QUESTION, REPLY, TELL, Envelope
 
 __all__ = ["STALE_WINDOW", "Endpoint", "Role", "corr_start", "dispatch"]
 
-Key = tuple[int, int]  # (face, kind)
+# A (face, kind) as one int, face << 16 | kind (kinds fit in 16 bits): no tuple to build and hash
+# a lookup, and the ints sort in (face, kind) order.
+Key = int
 Send = Callable[[int, Envelope], object]
 
 # An asker's corr ids increase by one per question, so a question whose corr is a little behind
@@ -53,16 +55,16 @@ class Endpoint:
 
     def __init__(self, origin: int = 0) -> None:
         self._corr = corr_start(origin)  # the next correlation id to use
-        # (face, kind) -> [question envelope, tick of last transmission or None], kept sorted
+        # key of (face, kind) -> [question envelope, tick of last transmission or None], kept sorted
         self._out: dict[Key, list[Any]] | None = None
-        # (face, kind) -> the reply envelope last sent for a question on that face and kind
+        # key of (face, kind) -> the reply envelope last sent for a question on that face and kind
         self._answered: dict[Key, Envelope] | None = None
         # Bit f set: some reply on face f is remembered (read it to skip a forget()).
         self.remembered = 0
 
     def __repr__(self) -> str:
-        out = sorted(self._out) if self._out else []
-        answered = sorted(self._answered) if self._answered else []
+        out = [(k >> 16, k & 0xFFFF) for k in sorted(self._out)] if self._out else []
+        answered = [(k >> 16, k & 0xFFFF) for k in sorted(self._answered)] if self._answered else []
         return f"<Endpoint asking={out} answered={answered}>"
 
     # -- asker side ---------------------------------------------------------------------------
@@ -78,7 +80,7 @@ class Endpoint:
         self._corr = corr + 1 if corr < MAX_CORR else 1
         kind = int(kind)  # plain ints on the wire and in traces, even if given a Kind
         entry = [(QUESTION, kind, corr, tuple(body)), None]
-        key = (face, kind)
+        key = face << 16 | kind
         out = self._out
         if out is None:
             self._out = {key: entry}
@@ -95,7 +97,7 @@ class Endpoint:
         body = tuple(body)
         out = self._out
         if out is not None:
-            entry = out.get((face, kind))
+            entry = out.get(face << 16 | kind)
             if entry is not None and entry[0][3] == body:
                 return False
         self.ask(face, kind, body)
@@ -104,7 +106,7 @@ class Endpoint:
     def cancel(self, face: int, kind: int) -> bool:
         """Stop asking ``kind`` on ``face``; True if such a question was outstanding."""
         out = self._out
-        if out is None or out.pop((face, kind), None) is None:
+        if out is None or out.pop(face << 16 | kind, None) is None:
             return False
         if not out:
             self._out = None
@@ -117,12 +119,12 @@ class Endpoint:
     def asking(self, face: int, kind: int) -> bool:
         """Whether a question of ``kind`` on ``face`` is outstanding."""
         out = self._out
-        return out is not None and (face, kind) in out
+        return out is not None and face << 16 | kind in out
 
     def outstanding(self, face: int, kind: int) -> Envelope | None:
         """The question envelope outstanding on (face, kind), or None (for tracing and tests)."""
         out = self._out
-        entry = None if out is None else out.get((face, kind))
+        entry = None if out is None else out.get(face << 16 | kind)
         return None if entry is None else entry[0]
 
     @property
@@ -146,7 +148,7 @@ class Endpoint:
             last = entry[1]
             if last is None or tick - last >= retry_every:
                 entry[1] = tick
-                sent.append((key[0], entry[0]))
+                sent.append((key >> 16, entry[0]))
         return sent
 
     def match_reply(self, face: int, env: Envelope) -> tuple[int, ...] | None:
@@ -158,7 +160,7 @@ class Endpoint:
         out = self._out
         if out is None or env[0] != REPLY:
             return None
-        key = (face, env[1])
+        key = face << 16 | env[1]
         entry = out.get(key)
         if entry is None or entry[0][2] != env[2]:
             return None
@@ -174,7 +176,7 @@ class Endpoint:
         answered = self._answered
         if answered is None or env[0] != QUESTION:
             return None
-        rep = answered.get((face, env[1]))
+        rep = answered.get(face << 16 | env[1])
         if rep is not None and rep[2] == env[2]:
             return rep
         return None
@@ -192,7 +194,7 @@ class Endpoint:
         answered = self._answered
         if answered is None:
             return False
-        old = answered.get((face, env[1]))
+        old = answered.get(face << 16 | env[1])
         return old is not None and 0 < (old[2] - env[2]) % MAX_CORR <= STALE_WINDOW
 
     def answer(self, face: int, env: Envelope, body: Iterable[int]) -> Envelope:
@@ -211,9 +213,9 @@ class Endpoint:
         self.remembered |= 1 << face
         answered = self._answered
         if answered is None:
-            self._answered = {(face, kind): rep}
+            self._answered = {face << 16 | kind: rep}
         else:
-            key = (face, kind)
+            key = face << 16 | kind
             old = answered.get(key)
             if old is None or not 0 < (old[2] - corr) % MAX_CORR <= STALE_WINDOW:
                 answered[key] = rep
@@ -232,7 +234,7 @@ class Endpoint:
         answered = self._answered
         if answered is None:
             return
-        for key in [k for k in answered if k[0] == face]:
+        for key in [k for k in answered if k >> 16 == face]:
             del answered[key]
         if not answered:
             self._answered = None
