@@ -5,6 +5,9 @@ cimport cython
 from .world cimport World
 
 
+cdef bint COMPILED
+
+
 cdef class Authority:
     # Like a plain class: other attributes can be set on it, and weakly referenced.
     cdef dict __dict__
@@ -13,16 +16,19 @@ cdef class Authority:
     cdef public dict occ, _busy, _reserved, _due
     cdef public bint convex
     cdef public long long step, granted, aborted, actuations
+    cdef public long long _ver, _ok_mid, _ok_face, _ok_ver, _ok_world
+    cdef public object _ok_kind, _ok_b
     cdef public list _last, moves
     cdef public set changed
-    cdef public object denied, kinds, on_move, on_abort
+    cdef public object denied, kinds, on_move, on_abort, _space
 
     cpdef begin_step(self, long long t)
     cpdef end_step(self, long long t)
     cpdef set take_changed(self)
+    cpdef check(self, Py_ssize_t mid, int face, kind=*, b=*)
     @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t, busy=dict,
                    reserved=dict)
-    cpdef check(self, Py_ssize_t mid, int face, kind=*, b=*)
+    cpdef _judge(self, Py_ssize_t mid, int face, kind, b)
     @cython.locals(c=cython.longlong, step=cython.longlong, partner=Py_ssize_t)
     cpdef request(self, Py_ssize_t mid, int face, kind=*, b=*, long long duration=*,
                   bint deferred=*)

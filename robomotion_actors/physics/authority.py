@@ -15,6 +15,13 @@ from .lattice import DELTA
 from .rules import CONVEX, PULL, PUSH, SLIDE
 from .world import World
 
+try:
+    import cython
+
+    COMPILED = cython.compiled
+except ImportError:  # pure Python without Cython installed
+    COMPILED = False
+
 ALREADY_MOVED = "already moved this step"
 BUSY = "module is in a move"
 PARTNER_BUSY = "partner already moved or is in a move"
@@ -55,6 +62,9 @@ class Authority:
     def __init__(self, world: World, *, convex_transitions: bool = False) -> None:
         self.world = world
         self.occ = world.occ
+        # What the move rules read occupancy from: compiled, the world itself (its
+        # grid answers ``in`` by index arithmetic); else the dict.
+        self._space = world if COMPILED else world.occ
         self.convex = convex_transitions
         self.step = 0
         self._last = [-1] * world.n  # step of each module's latest move
@@ -70,11 +80,22 @@ class Authority:
         self.kinds: Counter[str] = Counter()
         self.on_move = None  # optional callback(Move) for sensing notifications
         self.on_abort = None  # optional callback(module id) when a delayed move is aborted
+        # The latest check that found a move possible, and the state it was judged in
+        # (``_ver`` counts this authority's changes, ``World.version`` the world's): a
+        # request for that very move in that same state needs no second judgement.
+        self._ver = 0
+        self._ok_mid = -1
+        self._ok_face = -1
+        self._ok_kind = None
+        self._ok_b = None
+        self._ok_ver = -1
+        self._ok_world = -1
 
     # -- time ---------------------------------------------------------------------------
     def begin_step(self, t: int) -> None:
         """Start time step ``t``."""
         self.step = t
+        self._ver += 1
         self.moves = []
 
     def end_step(self, t: int) -> None:
@@ -101,6 +122,26 @@ class Authority:
 
     def check(self, mid: int, face: int, kind: str = SLIDE, b: int | None = None) -> str | None:
         """Why module ``mid`` could not make this move now, or ``None`` if it could."""
+        if (
+            mid == self._ok_mid
+            and face == self._ok_face
+            and kind is self._ok_kind
+            and b is self._ok_b
+            and self._ok_ver == self._ver
+            and self._ok_world == self.world.version
+        ):
+            return None  # judged possible just now, and nothing changed since
+        why = self._judge(mid, face, kind, b)
+        if why is None and kind != CONVEX:
+            self._ok_mid = mid
+            self._ok_face = face
+            self._ok_kind = kind
+            self._ok_b = b
+            self._ok_ver = self._ver
+            self._ok_world = self.world.version
+        return why
+
+    def _judge(self, mid: int, face: int, kind: str, b: int | None) -> str | None:
         if self._last[mid] == self.step:
             return ALREADY_MOVED
         busy, reserved = self._busy, self._reserved  # (both empty unless moves are slow)
@@ -109,7 +150,7 @@ class Authority:
         if kind == CONVEX and not self.convex:
             return rules.CONVEX_DISABLED
         c = self.world.pos[mid]
-        why = rules.legality(self.occ, c, face, kind, b)
+        why = rules.legality(self._space, c, face, kind, b)
         if why is not None:
             return why
         step = DELTA[face]
@@ -117,14 +158,14 @@ class Authority:
             target = c + step + DELTA[b]  # type: ignore[index]
             return RESERVED if reserved and target in reserved else None
         if kind == PUSH:
-            partner = self.occ[c + step]
+            partner = self.world.at(c + step)
             if self._last[partner] == self.step or (busy and partner in busy):
                 return PARTNER_BUSY
             return RESERVED if reserved and c + 2 * step in reserved else None
         if reserved and c + step in reserved:
             return RESERVED
         if kind == PULL:
-            partner = self.occ[c - step]
+            partner = self.world.at(c - step)
             if self._last[partner] == self.step or (busy and partner in busy):
                 return PARTNER_BUSY
         return None
@@ -150,6 +191,7 @@ class Authority:
             self.denied[why] += 1
             return why
         self.granted += 1
+        self._ver += 1
         if duration <= 1 and not deferred:
             self._apply(mid, face, kind, b)
             return None
@@ -174,6 +216,7 @@ class Authority:
         return None
 
     def _complete(self, p: _Pending) -> None:
+        self._ver += 1
         for cell in p.cells:
             del self._reserved[cell]
         c = self.world.pos[p.mid]
@@ -186,7 +229,7 @@ class Authority:
         self._busy.pop(p.mid, None)
         if partner >= 0 and self._busy.get(partner) is p:
             del self._busy[partner]
-        if rules.legality(self.occ, c, p.face, p.kind, p.b) is not None:
+        if rules.legality(self._space, c, p.face, p.kind, p.b) is not None:
             self.aborted += 1
             self.denied[ABORTED] += 1
             if self.on_abort is not None:
@@ -209,7 +252,7 @@ class Authority:
             self.actuations += 1
         elif kind == PUSH:
             dst = c + step
-            partner = self.occ[dst]
+            partner = world.at(dst)
             world.relocate(partner, dst + step)
             world.relocate(mid, dst)
             changed.add(c)
@@ -219,7 +262,7 @@ class Authority:
             self.actuations += 2
         elif kind == PULL:
             dst = c + step
-            partner = self.occ[c - step]
+            partner = world.at(c - step)
             world.relocate(mid, dst)
             world.relocate(partner, c)
             changed.add(c - step)
@@ -234,6 +277,7 @@ class Authority:
             changed.add(dst)
             self.actuations += 1
         self._last[mid] = t
+        self._ver += 1
         self.kinds[kind] += 1
         move = Move(mid, c, dst, kind, partner)
         self.moves.append(move)
