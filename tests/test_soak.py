@@ -361,6 +361,18 @@ def test_soak_seed_7_runs_957_and_969_with_two_reversals_reach_their_goal(index:
     assert outcome.metrics["reached"] and not outcome.metrics["deadlock"]
 
 
+def test_soak_seed_11_run_52_with_two_reversals_reaches_its_goal() -> None:
+    """Run 52 of seed 11 (two tunnels side by side, serial, duplicates and delays), as
+    shrunk: it stalled in the liveness phase, because a late copy of an INIT-LCHILD of
+    the first reversal's direction, read from the mailbox after its L-main had reversed,
+    gone free and moved away, made a free module the L-child-2 of nobody, behind the
+    backend of tunnel y = 2, which waited for it for ever.  It reaches its goal now."""
+    path = Path(__file__).resolve().parent.parent / "docs/soak/shrunk-seed11-run52.toml"
+    outcome = asyncio.run(load_scenario(path).to_simulation().run())
+    assert outcome.metrics["reached"] and not outcome.metrics["deadlock"]
+    assert outcome.metrics["violations"] == 0 and outcome.violations == []
+
+
 def test_shrinking_keeps_the_smallest_case_that_fails_the_same_way() -> None:
     """A failure that needs at least 32 modules and a drop above 0.1: the shrinker
     ends at a 4x4x2 box with every other fault off, and the drop halved to 0.2."""

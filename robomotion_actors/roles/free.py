@@ -89,6 +89,13 @@ class Free(Role):
             ctx.become(main)
             return ()
         if kind == o.INIT_LCHILD:
+            if body[5] < self.rev or not ctx.touching(face):
+                # A late copy of a question from before a reversal this module has heard
+                # of, or from an L-main no longer on ``face`` (read from the mailbox after
+                # the asker moved away): taken on, it would make this module the L-child
+                # of an L-group that is not there, which no order frees.  An L-main still
+                # asking in an older direction catches up and asks again.
+                return None
             from .lchild import make_lchild
 
             ctx.become(make_lchild(body))
