@@ -215,6 +215,23 @@ def test_a_free_module_with_a_move_under_way_takes_no_l_group_place_until_its_ou
     assert isinstance(ctx.became[-1], LMain)
 
 
+def test_an_init_lchild_from_before_a_reversal_it_has_heard_of_makes_no_l_child():
+    """A late copy of INIT-LCHILD, counting fewer reversals than the module has heard of (soak
+    seed 11, run 52): a free module stays free and an L-child keeps its frame; neither answers
+    (an L-main still in the old direction asks again once it has caught up)."""
+    free = Free(o.GOTO, *FRAME, NY, 2)  # an order of the L-group ahead, after reversal 2
+    ctx = FakeContext(touching={NY, PX})
+    late = (o.LCHILD2, o.ALT_FRONT, NX, PY, PZ, 1)
+    assert free.on_question(ctx, NY, o.INIT_LCHILD, late) is None
+    assert ctx.became == []
+    assert free.on_question(ctx, NY, o.INIT_LCHILD, (o.LCHILD2, o.BACKEND, *FRAME, 2)) == ()
+    child = ctx.became[-1]
+    assert isinstance(child, LChild2) and (child.status, child.rev) == (o.BACKEND, 2)
+    before = child.state()
+    assert child.on_question(FakeContext(touching={NY}), NY, o.INIT_LCHILD, late) is None
+    assert child.state() == before
+
+
 # -- the L-children -----------------------------------------------------------------------------
 
 

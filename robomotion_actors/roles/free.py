@@ -89,12 +89,13 @@ class Free(Role):
             ctx.become(main)
             return ()
         if kind == o.INIT_LCHILD:
-            if body[5] < self.rev or not ctx.touching(face):
+            if body[5] < self.rev:
                 # A late copy of a question from before a reversal this module has heard
-                # of, or from an L-main no longer on ``face`` (read from the mailbox after
-                # the asker moved away): taken on, it would make this module the L-child
-                # of an L-group that is not there, which no order frees.  An L-main still
-                # asking in an older direction catches up and asks again.
+                # of (read from the mailbox after its asker reversed, went free and moved
+                # away, which makes the reply cache forget it): taken on, it would make
+                # this module the L-child of an L-group that is not there, which no order
+                # frees.  An L-main still asking in an older direction catches up and asks
+                # again, in the new one.
                 return None
             from .lchild import make_lchild
 

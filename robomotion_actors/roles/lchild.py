@@ -58,8 +58,8 @@ class LChild(Role):
     def on_question(self, ctx, face, kind, body):
         if kind == o.INIT_LCHILD and face == self.to_main():
             _, status, fwd, side, up, rev = body
-            if rev < self.rev or not ctx.touching(face):
-                return None  # a late copy from before a reversal, or from nobody there now
+            if rev < self.rev:
+                return None  # a late copy from before a reversal (see Free.on_question)
             if status != self.status or fwd != self.fwd or rev != self.rev:
                 self.rev = rev
                 if fwd != self.fwd:  # reversed: what is being relayed was meant for before
