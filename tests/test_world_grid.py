@@ -75,3 +75,24 @@ def test_a_move_judged_possible_is_judged_again_after_any_change():
     auth.end_step(1)
     auth.begin_step(2)
     assert auth.check(1, 1, SLIDE) is None  # back along -x: possible in a new step
+
+
+def test_a_world_far_from_solid_keeps_no_grid_and_answers_from_occ():
+    """A ring of 20,000 modules spans a box of about 5,000 x 5,000 cells: a grid over it
+    would cost gigabytes, so none is kept, and every lookup is ``occ``'s; a solid cube keeps
+    one, and so does a ring small enough for the floor."""
+    n = 20_000
+    w = n // 4
+    ring = [(x, 0, 0) for x in range(w)] + [(w - 1, y, 0) for y in range(1, w)]
+    ring += [(x, w - 1, 0) for x in range(w - 2, -1, -1)] + [(0, y, 0) for y in range(w - 2, 0, -1)]
+    world = World(ring)
+    assert not world._dense and len(world.grid) == 0
+    _agrees(world)
+    world.relocate(0, pack(0, 0, 1))  # still read from occ
+    _agrees(world)
+    cube = World([(x, y, z) for x in range(10) for y in range(10) for z in range(10)])
+    assert cube._dense and len(cube.grid) >= 1000
+    _agrees(cube)
+    small = World([(x, 0, 0) for x in range(40)] + [(0, y, 0) for y in range(1, 40)])
+    assert small._dense
+    _agrees(small)

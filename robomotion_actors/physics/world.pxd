@@ -2,7 +2,7 @@
 
 cimport cython
 
-cdef long long _MASK, _YSHIFT, _ZSHIFT
+cdef long long _MASK, _YSHIFT, _ZSHIFT, GRID_CELLS_PER_MODULE, GRID_FLOOR
 cdef bint COMPILED
 
 
@@ -10,6 +10,7 @@ cdef class World:
     cdef public dict occ
     cdef public list pos
     cdef public int[::1] grid
+    cdef public bint _dense
     cdef public long long sum_x, version
     cdef public Py_ssize_t n
     cdef public long long _gx, _gy, _nx, _ny, _nz

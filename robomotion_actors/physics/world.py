@@ -7,7 +7,10 @@ Occupancy is kept twice: ``occ`` (a dict, the reference every reader may use)
 and, for the compiled hot paths, ``grid``: a flat array over a box that holds
 every module, one entry a cell (the module id, or -1), so that a sensing
 lookup is index arithmetic instead of a hash probe.  The box grows when a
-module would leave it.
+module would leave it.  A world whose box would hold many more cells than
+modules (a ring, a long thin line: anything far from solid) keeps no grid and
+is read from ``occ`` alone, so the grid never costs more than a few times the
+modules' own memory.
 """
 
 from __future__ import annotations
@@ -28,13 +31,18 @@ except ImportError:  # pure Python without Cython installed
 _MASK = MASK
 _YSHIFT = BITS
 _ZSHIFT = 2 * BITS
+# The most cells the grid's box may hold: this many a module, plus a small floor.
+GRID_CELLS_PER_MODULE = 16
+GRID_FLOOR = 1 << 16
 
 
 class World:
     """Occupancy of the lattice: ``occ`` maps a packed cell to a module id and
     ``pos`` maps a module id to its packed cell."""
 
-    __slots__ = ("occ", "pos", "sum_x", "n", "version", "grid", "_gx", "_gy", "_nx", "_ny", "_nz")
+    __slots__ = (
+        "occ", "pos", "sum_x", "n", "version", "grid", "_dense", "_gx", "_gy", "_nx", "_ny", "_nz"
+    )  # fmt: skip
 
     def __init__(self, cells: Iterable[tuple[int, int, int]]) -> None:
         self.pos: list[int] = []
@@ -53,6 +61,7 @@ class World:
         self.sum_x = sum_x
         self.version = 0  # counts the relocations
         self.grid = array("i")
+        self._dense = False  # whether ``grid`` is kept (else ``occ`` alone answers)
         self._gx = self._gy = 0
         self._nx = self._ny = self._nz = 0
         self._fit(-1)
@@ -78,6 +87,8 @@ class World:
         self.pos[mid] = dest
         self.sum_x += (dest & MASK) - (src & MASK)
         self.version += 1
+        if not self._dense:
+            return
         i = self._index(dest)
         if i < 0:
             self._fit(dest)  # (``pos`` already says where everyone is)
@@ -88,14 +99,14 @@ class World:
     # -- the grid -----------------------------------------------------------------------
     def at(self, c: int) -> int:
         """The id of the module in packed cell ``c``, or -1 if it is empty."""
-        if COMPILED:
+        if COMPILED and self._dense:
             i = self._index(c)
             return -1 if i < 0 else self.grid[i]
         return self.occ.get(c, -1)
 
     def __contains__(self, c: int) -> bool:
         """Is packed cell ``c`` occupied?  (So that the world stands in for ``occ``.)"""
-        if COMPILED:
+        if COMPILED and self._dense:
             i = self._index(c)
             return i >= 0 and self.grid[i] >= 0
         return c in self.occ
@@ -117,6 +128,7 @@ class World:
         if not cells:
             self.grid = array("i")
             self._nx = self._ny = self._nz = 0
+            self._dense = False
             return
         xs = [c & MASK for c in cells]
         ys = [(c >> BITS) & MASK for c in cells]
@@ -131,6 +143,12 @@ class World:
         self._nx = x1 - x0 + 1 + 2 * mx
         self._ny = y1 - y0 + 1 + 2 * my
         self._nz = z1 + 3 + z1 // 4
+        if self._nx * self._ny * self._nz > GRID_CELLS_PER_MODULE * len(cells) + GRID_FLOOR:
+            self.grid = array("i")  # far from solid: read from ``occ`` alone, from now on
+            self._nx = self._ny = self._nz = 0
+            self._dense = False
+            return
+        self._dense = True
         grid = array("i", [-1]) * (self._nx * self._ny * self._nz)
         for mid in range(len(pos)):
             grid[self._index(pos[mid])] = mid
