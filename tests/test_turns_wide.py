@@ -344,3 +344,14 @@ def test_two_tunnels_side_by_side_stay_together_on_a_long_leg_after_the_turn():
         ys = [[c[1] for mid, c in enumerate(cells) if tunnel(mid) == t] for t in (0, 1)]
         assert min(ys[0]) > 40 if a == 8 else min(ys[0]) > 20, (a, ys)
         assert abs(min(ys[0]) - min(ys[1])) <= 2 and abs(max(ys[0]) - max(ys[1])) <= 2, (a, ys)
+
+
+def test_the_turn_timing_of_runs_steering_measures_a_box_two_tunnels_wide():
+    """``python -m robomotion_actors.runs.steering --turn --width 4`` (the README's figures for
+    box 8 x 4 x 2): the turn is acknowledged, the old section goes, nothing is violated."""
+    from robomotion_actors.runs.steering import turn_effect
+
+    f = turn_effect(8, width=4, height=2, seed=1)
+    assert f["sides"] == [8, 4, 2] and f["violations"] == 0 and not f["deadlock"]
+    assert f["acknowledged"] is not None and f["old_section_gone"] is not None
+    assert f["full_effect"] > 0

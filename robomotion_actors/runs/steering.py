@@ -123,8 +123,12 @@ def turn_effect(
     after: int = 300,
     controller_drop: float = 0.0,
     right: bool = False,
+    width: int = 2,
+    height: int = 2,
 ) -> dict[str, Any]:
-    """The figures of one left (or right) turn at step ``at`` of a box ``length x 2 x 2``."""
+    """The figures of one left (or right) turn at step ``at`` of a box ``length x width x
+    height`` (one of the shapes turns are built for: width 2 and height 2 or 4, or width 4
+    and height 2)."""
     sign = -1 if right else 1  # along the new axis: +y (left) or -y (right)
     means: list[tuple[float, float]] = []  # the centre of mass after each step
     lowest: list[int] = []  # the smallest x of a module after each step
@@ -138,7 +142,7 @@ def turn_effect(
         lowest.append(min(c[0] for c in cells))
 
     sim = Simulation(
-        box_layout(length, 2, 2),
+        box_layout(length, width, height),
         model=model,
         seed=seed,
         goal=None,
@@ -159,6 +163,7 @@ def turn_effect(
     tail = min(100, end - at)
     return {
         "length": length,
+        "sides": [length, width, height],
         "turn": "right" if right else "left",
         "model": model,
         "seed": seed,
@@ -227,8 +232,10 @@ def main() -> None:
     p.add_argument("--sweep", action="store_true", help="the robustness sweep instead")
     p.add_argument("--sides", default="4,6", help="sweep: sides, comma-separated")
     p.add_argument("--first-seed", type=int, default=1, help="sweep: seeds first .. --seeds")
-    p.add_argument("--turn", action="store_true", help="a left turn of a box LENGTH x 2 x 2")
+    p.add_argument("--turn", action="store_true", help="a left turn of a box LENGTH x W x H")
     p.add_argument("--length", type=int, default=8, help="turn: the box's length")
+    p.add_argument("--width", type=int, default=2, help="turn: the box's width (2 or 4)")
+    p.add_argument("--height", type=int, default=2, help="turn: the box's height (2 or 4)")
     p.add_argument("--right", action="store_true", help="turn: a right turn instead")
     args = p.parse_args()
     if args.turn:
@@ -241,6 +248,8 @@ def main() -> None:
                 at=args.at,
                 controller_drop=args.controller_drop,
                 right=args.right,
+                width=args.width,
+                height=args.height,
             )
             print(json.dumps(figures))
         return
