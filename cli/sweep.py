@@ -21,6 +21,7 @@ from robomotion_actors.runs.sweep import (
     RunError,
     SweepError,
     growth,
+    kept_rows,
     output_names,
     parse_ints,
     parse_names,
@@ -30,6 +31,7 @@ from robomotion_actors.runs.sweep import (
     stale_outputs,
     succeeded,
     summarise,
+    with_kept,
     write_csv,
     write_plots,
 )
@@ -105,7 +107,9 @@ def sweep(
     resume: Annotated[
         bool,
         typer.Option(
-            "--resume", help="Keep the finished rows of --out's results.csv; run the rest."
+            "--resume",
+            help="Keep the finished rows of --out's results.csv (those of other sizes, "
+            "seeds, models or values too: a sweep is extended); run the rest.",
         ),
     ] = False,
     out_dir: Annotated[
@@ -118,8 +122,9 @@ def sweep(
     """Run the cube test for every size x algorithm x model x parameter x seed; write CSV
     files and plots.
 
-    Exit 0 if every run reached its goal with no deadlock and no violation (for the
-    Waterflow baseline, stability violations are counted, not failed), 1 if not.
+    Exit 0 if every run in results.csv (kept ones included) reached its goal with no
+    deadlock and no violation (for the Waterflow baseline, stability violations are
+    counted, not failed), 1 if not.
     """
     changes = {
         key: value
@@ -163,12 +168,13 @@ def sweep(
                 stale.unlink()
         write_json_atomically(settings_path, plan.settings())
         rows_done = [r for r in (done.get(run.key()) for run in plan.runs) if r is not None]
-        write_csv(results, plan.columns, rows_done)
+        kept = kept_rows(plan, done)  # runs of an earlier grid: kept, not run again
+        write_csv(results, plan.columns, with_kept(kept, rows_done))
     except OSError as e:
         fail(f"--out {out_dir}: {e.strerror or e}")
 
     def save(rows: list[dict[str, Any]]) -> None:
-        write_csv(results, plan.columns, rows)
+        write_csv(results, plan.columns, with_kept(kept, rows))
 
     old_term = signal.signal(signal.SIGTERM, _interrupt)
     try:
@@ -185,6 +191,7 @@ def sweep(
         fail(f"{e.filename or out_dir}: {e.strerror or e}")
     finally:
         signal.signal(signal.SIGTERM, old_term)
+    rows = with_kept(kept, rows)
     summary = summarise(plan, rows)
     write_csv(summary_path, plan.summary_columns, summary)
     plots = write_plots(plan, summary, out_dir)
@@ -200,6 +207,7 @@ def sweep(
                     "summary": summary,
                     "growth": fits,
                     "resumed": len(rows_done),
+                    "kept": len(kept),
                     "files": [str(f) for f in files],
                 }
             )  # fmt: skip
@@ -211,7 +219,13 @@ def sweep(
         for fit in fits:
             console.print(_fit_line(plan, fit), soft_wrap=True)
         if rows_done:
-            console.print(f"resumed: {len(rows_done)} of {len(rows)} runs were already done")
+            console.print(f"resumed: {len(rows_done)} of {len(plan.runs)} runs were already done")
+        if kept:
+            console.print(
+                f"kept: {len(kept)} rows of {results} from other sizes, seeds, models or "
+                "values (in the table, the summary and the plots)",
+                soft_wrap=True,
+            )
         console.print("wrote " + ", ".join(str(f) for f in files), soft_wrap=True)
     if not ok:
         raise typer.Exit(FAILED)

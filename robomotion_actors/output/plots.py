@@ -132,8 +132,9 @@ def write_size_plots(
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
-    seeds = max((s["runs"] for s in summary), default=0)
-    note = f"mean over {seeds} seed{'s' if seeds != 1 else ''}, bars from min to max"
+    counts = sorted({s["runs"] for s in summary}) or [0]
+    seeds = str(counts[0]) if len(counts) == 1 else f"{counts[0]} to {counts[-1]}"
+    note = f"mean over {seeds} seed{'s' if seeds != '1' else ''}, bars from min to max"
     titles = {"steps_per_unit": "time steps per unit distance", "sam": "SAM rate"}
     names = [_ALGORITHM_NAMES.get(a, a) for a in dict.fromkeys(s["algorithm"] for s in summary)]
     what = " and ".join(names) or "Robomotion"

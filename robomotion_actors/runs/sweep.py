@@ -574,6 +574,31 @@ def _typed(columns: Sequence[str], raw: Mapping[str, str], where: str) -> dict[s
     return row
 
 
+def kept_rows(
+    plan: Plan, done: Mapping[tuple[str, ...], Mapping[str, Any]]
+) -> list[dict[str, Any]]:
+    """The rows of a results file (``read_rows``) that are not runs of ``plan``, in the
+    file's order: an earlier sweep with the same settings over other sizes, seeds,
+    models, algorithms or parameter values.  ``--resume`` keeps them beside this plan's
+    rows (a sweep extended by a size loses nothing); their parameter values are read
+    back as the plan's would be (``0.1`` a number, not a string)."""
+    mine = {run.key() for run in plan.runs}
+    kept = []
+    for key, row in done.items():
+        if key in mine:
+            continue
+        kept.append({**row, **{k: _toml_value(str(row[k])) for k in plan.params}})
+    return kept
+
+
+def with_kept(
+    kept: Sequence[Mapping[str, Any]], rows: Sequence[Mapping[str, Any]]
+) -> list[dict[str, Any]]:
+    """``kept`` and this plan's ``rows`` as one list, sizes ascending (stable: at one
+    size the kept rows first, in their order, then the plan's in its order)."""
+    return sorted([*map(dict, kept), *map(dict, rows)], key=lambda r: int(r["size"]))
+
+
 # -- summaries --------------------------------------------------------------------------------
 
 
@@ -693,6 +718,7 @@ __all__ = [
     "SweepError",
     "atomic_path",
     "growth",
+    "kept_rows",
     "output_names",
     "parse_ints",
     "parse_names",
@@ -705,6 +731,7 @@ __all__ = [
     "stale_outputs",
     "succeeded",
     "summarise",
+    "with_kept",
     "write_csv",
     "write_plots",
 ]
