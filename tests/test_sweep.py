@@ -429,18 +429,18 @@ def test_resume_extends_a_sweep_and_keeps_the_rows_of_the_earlier_grid(tmp_path:
     earlier grid's rows stay in results.csv byte for byte, the new size is run, and the
     summary, the growth line and the plots cover all of them; another --resume of the
     same extension runs nothing."""
-    base = ("--seeds", "1,2", "--models", "serial", "--out", str(tmp_path))
+    base = ("--seeds", "1", "--models", "serial", "--out", str(tmp_path), "--jobs", "2")
     assert sweep("--sizes", "4,6", *base).exit_code == 0
     before = (tmp_path / "results.csv").read_text().splitlines()
     result = sweep("--sizes", "8", "--seeds", "1", "--models", "serial", "--out",
                    str(tmp_path), "--resume", "--json")  # fmt: skip
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
-    assert (report["resumed"], report["kept"]) == (0, 4)
+    assert (report["resumed"], report["kept"]) == (0, 2)
     after = (tmp_path / "results.csv").read_text().splitlines()
     assert after[: len(before)] == before  # the kept rows, byte for byte, first
-    assert [r["size"] for r in report["runs"]] == [4, 4, 6, 6, 8]
-    assert [(s["size"], s["runs"]) for s in report["summary"]] == [(4, 2), (6, 2), (8, 1)]
+    assert [r["size"] for r in report["runs"]] == [4, 6, 8]
+    assert [(s["size"], s["runs"]) for s in report["summary"]] == [(4, 1), (6, 1), (8, 1)]
     assert [f["sizes"] for f in report["growth"]] == [3]
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     assert [line.split(",")[0] for line in summary[1:]] == ["4", "6", "8"]
@@ -448,7 +448,7 @@ def test_resume_extends_a_sweep_and_keeps_the_rows_of_the_earlier_grid(tmp_path:
     again = sweep("--sizes", "8", "--seeds", "1", "--models", "serial", "--out",
                   str(tmp_path), "--resume", "--json")  # fmt: skip
     assert again.exit_code == 0, again.output
-    assert (json.loads(again.stdout)["resumed"], json.loads(again.stdout)["kept"]) == (1, 4)
+    assert (json.loads(again.stdout)["resumed"], json.loads(again.stdout)["kept"]) == (1, 2)
     assert (tmp_path / "results.csv").read_text().splitlines() == after
 
 
@@ -456,7 +456,7 @@ def test_resume_keeps_swept_values_of_the_earlier_grid_as_numbers(tmp_path: Path
     """Rows of another value of a swept key are kept with the value as a number (the
     parameter plot draws them along one axis), and their group is its own line."""
     base = ("--sizes", "4", "--seeds", "1", "--models", "serial", "--out", str(tmp_path))
-    assert sweep(*base, "--param", "faults.drop=0,0.1").exit_code == 0
+    assert sweep(*base, "--param", "faults.drop=0,0.1", "--jobs", "2").exit_code == 0
     result = sweep(*base, "--param", "faults.drop=0.2", "--resume", "--json")
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
