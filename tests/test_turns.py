@@ -283,20 +283,6 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
             },
             "before any reversal",
         ),
-        (  # measured: hundreds of violations in every model (the sections turn back apart)
-            {
-                "world": {"shape": "box", "sides": [8, 4, 2]},
-                "control": [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
-            },
-            "a request after a turn is built for a robot one tunnel wide only",
-        ),
-        (
-            {
-                "world": {"shape": "box", "sides": [8, 4, 2]},
-                "control": [{"request": "turn-left", "at": 3}, {"request": "turn-left", "at": 90}],
-            },
-            "a request after a turn is built for a robot one tunnel wide only",
-        ),
     ],
     ids=[
         "cube",
@@ -304,8 +290,6 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         "three-side-by-side",
         "two-by-two",
         "reverse-then-turn",
-        "side-by-side-turn-then-reverse",
-        "side-by-side-two-turns",
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
@@ -439,17 +423,20 @@ def test_the_level_above_turns_only_where_the_bottom_tells_it_to():
     assert [b for f, k, b in wctx.asked if k == o.STOP_BEING_FRONTEND] == [(0,)]
 
 
-def test_the_controller_refuses_a_live_reversal_after_a_turn_of_side_by_side_tunnels():
-    """Live (robomotion control), the same limit: a reversal after a turn of two tunnels side by
-    side is refused at once, in one line; one tunnel wide it is sent."""
+def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnels():
+    """Live (robomotion control): a second turn or a reversal after a turn of two tunnels side by
+    side is queued (tests/test_steer_after_wide_turn.py runs them), as one tunnel wide; a turn
+    after a reversal is still refused in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
     wide = Simulation(box(8, 4, 2), seed=1, goal=None, max_steps=10).controller
     wide.request("turn-left")
-    for then in ("reverse", "turn-left"):
-        with pytest.raises(ControlError, match="a request after a turn is built for a robot one"):
-            wide.request(then)
+    wide.request("turn-left")
+    wide.request("reverse")
+    assert [r["request"] for r in wide.records()] == ["turn-left", "turn-left", "reverse"]
+    with pytest.raises(ControlError, match="before any reversal"):
+        wide.request("turn-right")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")

@@ -73,8 +73,13 @@ is gone; it passes the reversal on to the L-mains ahead.  A second turn likewise
 only a backend acts on the controller's CHANGE-DIRECTION and passes it on ahead to the front
 (:func:`relay_turn`, :func:`turn_question`), which decides with its own frame's ``side``.
 
+After a turn of side-by-side tunnels the same holds; a PULLER that reverses retires its
+temporary child (:meth:`Puller._reverse`), ``J_GONE`` goes on across a reversal, and the inner
+junction's row with no left neighbour takes the outer tunnel as one once reversed
+(``_LEFT_LATER``).
+
 Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, both at once,
-a turn after a reversal, any request after a turn of side-by-side tunnels.
+a turn after a reversal.
 """
 
 from __future__ import annotations
@@ -105,6 +110,7 @@ J_BELOW = 14  # stacked: an upper alt-frontend expecting a turn, to the L-child-
 # L-group's status? (1, status); a free module answers (0, ...)
 
 G_CHECK2, G_SELF, G_CHECK1, G_CLEAR = 1, 2, 3, 4
+_RETIRED = -3  # a PULLER's ``gstat`` once it has reversed: an ordinary L-main of its section
 # The neighbours a junction L-main keeps in the new frame: the tunnels above and below (a column
 # one tunnel wide; they turn at the same slice).
 VERTICAL = o.HAS_ABOVE | o.HAS_BELOW  # right turn: G's checks in the old frame
@@ -350,6 +356,8 @@ class JunctionG(LMain):
             inner = self.flags & _SIDE_INNER
             side = o.HAS_RIGHT if self.flags & _SIDE_WAIT else 0  # the inner tunnel, beside
             self.flags = o.initial_flags(self.flags & VERTICAL | side)
+            if inner:
+                self.flags |= _LEFT_LATER
             self.fwd, self.side = self.nfwd, self.nside
             self.status = o.BACKEND
             self.phase = B_WAIT
@@ -361,6 +369,11 @@ class JunctionG(LMain):
             ctx.stay_awake()
             return
         LMain._backend(self, ctx, complete, dirty)
+
+    def _reverse(self, ctx, count: int, came_from: int) -> None:
+        later = self.flags & _LEFT_LATER
+        LMain._reverse(self, ctx, count, came_from)
+        beside_after_reversal(self, later)
 
 
 class Headless(Role):
@@ -537,7 +550,8 @@ class Puller(LMain):
         nb: int = 0,
     ) -> None:
         LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(nb), False, rev)
-        self.flags |= nb & _SIDE_WAIT  # the outer tunnel's: the inner one's old section behind
+        self.flags |= nb & (_SIDE_WAIT | _LEFT_LATER)  # the outer tunnel's: the inner one's old
+        # section behind; the inner one's of a right turn: nobody to its left (yet)
         if nb & o.HAS_LEFT:
             # The inner tunnel's: beside it is its own old section, no column to wait for; the
             # rows its front makes have the outer tunnel's beside them (INIT-LMAIN).
@@ -556,16 +570,33 @@ class Puller(LMain):
 
     def _init_children(self, ctx, present_only: bool = False) -> None:
         LMain._init_children(self, ctx, present_only)
+        if self.gstat == _RETIRED:
+            return  # (its L-child-1 place holds an ordinary L-child-1 from now on)
         body = (o.LCHILD_TEMP, self.status, self.fwd, self.side, self.up, self.rev)
         ctx.ask(self.up, o.INIT_LCHILD, (*body, OPPOSITE[self.ofwd]))
 
+    def _reverse(self, ctx, count: int, came_from: int) -> None:
+        """A reversal comes only once the junction is gone (:func:`holds_reverse`): from now on
+        an ordinary L-main of the new section.  Its temporary child would go on pulling in
+        whoever comes behind it along the old forward (beside another tunnel, once reversed,
+        that tunnel's modules), and it on making whoever comes into that place a temporary
+        child: INIT-LCHILD makes it an ordinary L-child-1."""
+        self.gstat = _RETIRED
+        later = self.flags & _LEFT_LATER
+        LMain._reverse(self, ctx, count, came_from)
+        beside_after_reversal(self, later)
+
     def watched(self) -> int:
+        if self.gstat == _RETIRED:
+            return LMain.watched(self)
         mask = LMain.watched(self) | 1 << self.up
         if self._g_back():
             mask |= 1 << OPPOSITE[self.ofwd]
         return mask
 
     def on_question(self, ctx, face, kind, body):
+        if self.gstat == _RETIRED:
+            return LMain.on_question(self, ctx, face, kind, body)
         if face == OPPOSITE[self.oside] and kind == o.INIT_LCHILD and len(body) == 6:
             self.gstat = body[1]
             self.dirty = True
@@ -595,6 +626,9 @@ class Puller(LMain):
         return LMain.on_question(self, ctx, face, kind, body)
 
     def on_tick(self, ctx):
+        if self.gstat == _RETIRED:
+            LMain.on_tick(self, ctx)
+            return
         if self.gstat == -2 and self.flags & _GONE:
             self.gstat = -1
             self._set_status(ctx, o.BACKEND)
@@ -641,6 +675,8 @@ class RightG(LMain):
         nb = self.flags & (VERTICAL | _SIDE_WAIT)
         if self.flags & _SIDE_WAIT:
             nb |= o.HAS_RIGHT  # the PULLER's row: the inner tunnel's beside it
+        elif self.flags & _SIDE_INNER:
+            nb |= _LEFT_LATER  # the inner one's PULLER row: nobody to its left until reversed
         ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
         ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         LMain.on_start(self, ctx)
@@ -827,6 +863,14 @@ class TempChild(LChild1):
         return False
 
     def on_question(self, ctx, face, kind, body):
+        if kind == o.INIT_LCHILD and face == self.to_main() and body[0] == o.LCHILD1:
+            # Its PULLER has reversed (the junction is long gone): an ordinary L-child-1.
+            if self.moving:
+                return None  # on its way into the corner: asked again there, by whoever
+            from .lchild import make_lchild
+
+            ctx.become(make_lchild(body))
+            return ()
         if kind == o.INIT_LCHILD and face == self.to_main():
             status, fwd, side, up, rev = body[1:6]
             if len(body) > 6:
@@ -1076,7 +1120,8 @@ def ask_side(m: LMain, ctx):
 def side_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
     """Replies to J_SIDE, J_PROBE and J_GONE (True if it was one)."""
     k = (m.flags >> _GONE_K & 3) - 1
-    if k >= 0 and face == (m.fwd if k > 0 else OPPOSITE[m.side]) and len(body) in (0, 3):
+    along = face == m.fwd or face == OPPOSITE[m.fwd]  # (a reversal may have come between)
+    if k >= 0 and (along if k > 0 else face == OPPOSITE[m.side]) and len(body) in (0, 3):
         if len(body) == 3:  # a free module there, not yet the L-group to tell: again
             ctx.ask(face, o.JUNCTION, (J_GONE, max(k - 1, 0)))
         else:
@@ -1133,6 +1178,9 @@ def side_question(m: LMain, ctx, face: int, body: tuple):
             return None
         if state == 3:
             return (0,)
+        # (Told its countdown too: the one told 1 is the inner junction's R0 even when the
+        # front is already beyond it, as after a turn, when the turn comes from behind.)
+        _set_bits(m, _SIDE_K, k + 1)
     elif status == o.ALT_FRONT or (status == o.TRUE_FRONT and k >= 1):
         if k == 0 and (m.phase != 0 or ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)):
             return (0,)  # it has asked to take the front without the turn: passed
@@ -1189,6 +1237,18 @@ _SIDE_WAIT = 1 << 15  # L-main flags: the outer junction's (R0 or PULLER), waiti
 _GONE = 1 << 16  # L-main flags: J_GONE came
 _SIDE_INNER = 1 << 17  # L-main flags: the inner junction's G (tells J_GONE once clear)
 _GONE_K = 18  # L-main flags, 2 bits: k + 1 of the J_GONE being passed on (0: none)
+_LEFT_LATER = 1 << 20  # L-main flags: an inner junction's row with no tunnel to its left (its
+# own old section was there); once reversed, the outer tunnel's new section comes beside it
+
+
+def beside_after_reversal(m: LMain, later: int) -> None:
+    """After its reversal, an inner junction's row that had no left neighbour has one: the
+    outer tunnel, whose front now goes past it.  As a front it waits for that column (and the
+    rows it makes have it too), as a back it tells it, as in a straight robot two tunnels
+    wide; without it the inner tunnel's front (2 rows ahead once reversed: its section was 2
+    rows longer at the back) went on alone."""
+    if later:
+        m.flags = m.flags & ~o.ASM_LEFT | o.HAS_LEFT
 
 
 def new_side(flags: int) -> int:
@@ -1199,9 +1259,14 @@ def new_side(flags: int) -> int:
     return o.HAS_LEFT if flags & _SIDE_INNER else 0
 
 
-def gone(m: LMain, ctx, k: int) -> None:
-    """Pass J_GONE on: ``k`` rows forward still, or (``k = 0``) sideways to the outer tunnel."""
-    face = m.fwd if k > 0 else OPPOSITE[m.side]
+def gone(m: LMain, ctx, k: int, face: int = -1) -> None:
+    """Pass J_GONE on: ``k`` rows on still (forward, or on ``face``: the way it was going, which
+    is backward once a reversal has come between), or (``k = 0``) sideways to the outer
+    tunnel."""
+    if k == 0:
+        face = OPPOSITE[m.side]
+    elif face < 0:
+        face = m.fwd
     ctx.ask(face, o.JUNCTION, (J_GONE, max(k - 1, 0)))
     _set_bits(m, _GONE_K, k + 1)
     ctx.stay_awake()
@@ -1210,12 +1275,13 @@ def gone(m: LMain, ctx, k: int) -> None:
 def gone_question(m: LMain, ctx, face: int, body: tuple):
     """J_GONE to an L-main: from behind, pass it on; from the side, it is the outer junction's
     L-main it was meant for."""
-    if face == OPPOSITE[m.fwd]:
-        gone(m, ctx, body[1])
-        return ()
     if m.flags & _SIDE_WAIT:
+        # (Sideways, which for the outer junction's R0 still in the old frame is along its fwd.)
         m.flags |= _GONE
         ctx.stay_awake()
+    elif face == OPPOSITE[m.fwd] or face == m.fwd:
+        # (From ahead: this tunnel has reversed since the word set out; it goes on the same way.)
+        gone(m, ctx, body[1], OPPOSITE[face])
     return ()
 
 

@@ -77,21 +77,32 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 class TunnelOf:
     """``mid -> tunnel``: the tunnel a module is in now, read from the world's
-    positions (a class, not a closure, so that a checkpoint can pickle it)."""
+    positions (a class, not a closure, so that a checkpoint can pickle it).
+    :meth:`home` is the tunnel it was built in (read once, at the start): after a turn of
+    tunnels side by side the cross-sections lie across another axis, but every module stays
+    in its own tunnel (its flow goes through its own junction)."""
 
-    __slots__ = ("pos",)
+    __slots__ = ("pos", "start")
 
     def __init__(self, pos: Sequence[int]) -> None:
         self.pos = pos
+        self.start = tuple(tunnel_of_cell(c) for c in pos)
 
     def __call__(self, mid: int) -> tuple[int, int]:
         return tunnel_of_cell(self.pos[mid])
 
-    def __getstate__(self):
-        return self.pos
+    def home(self, mid: int) -> tuple[int, int]:
+        return self.start[mid]
 
-    def __setstate__(self, pos) -> None:
-        self.pos = pos
+    def __getstate__(self):
+        return self.pos, self.start
+
+    def __setstate__(self, state) -> None:
+        if isinstance(state, tuple) and len(state) == 2 and isinstance(state[1], tuple):
+            self.pos, self.start = state
+        else:  # a checkpoint of an earlier version: the positions only
+            self.pos = state
+            self.start = tuple(tunnel_of_cell(c) for c in state)
 
 
 class Controller:
@@ -122,6 +133,7 @@ class Controller:
         self.done: list[Sent] = []
         self.reversals = 0  # counters handed out so far
         self.turns = 0  # the same for CHANGE-DIRECTION (counted apart)
+        self.turned = 0  # CHANGE-DIRECTION requests acknowledged
         self._last = 0  # the step of the latest broadcast
         self.t = 0
 
@@ -142,10 +154,10 @@ class Controller:
                 f"{kind}: a turn is built only before any reversal of a run so far (turns "
                 "first, then reversals)"
             )
-        if self.turns and not column:
+        if self.turns and not (column or row):
             raise ControlError(
-                f"{kind}: a request after a turn is built for a robot one tunnel wide only "
-                f"(this one has {len(self.tunnels)} tunnels)"
+                f"{kind}: a request after a turn is built for a robot one tunnel wide, or two "
+                f"tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
             )
 
     def request(self, kind: str, t: int | None = None) -> Sent:
@@ -193,6 +205,8 @@ class Controller:
                         cur.tunnels_acknowledged.add(self._tunnel(mid))
         if cur is not None and cur.tunnels_acknowledged >= self.tunnels:
             cur.acknowledged = t
+            if cur.request != REVERSE:
+                self.turned += 1
             self.done.append(cur)
             self.current = cur = None
         if cur is None:
@@ -214,8 +228,12 @@ class Controller:
         """The tunnel of a module that answered.  A robot one tunnel wide is a column of
         tunnels: its level tells which, also after a turn (the cross-section then lies across
         another axis than the start layout's)."""
-        tunnel = self.tunnel_of(mid)
         lanes = {t[0] for t in self.tunnels}
+        if len(lanes) > 1 and self.turned and hasattr(self.tunnel_of, "home"):
+            # Tunnels side by side after a turn: the tunnel the module was built in (it
+            # never leaves it), not the start layout's cross-section it stands in now.
+            return self.tunnel_of.home(mid)
+        tunnel = self.tunnel_of(mid)
         if len(lanes) == 1:
             return (next(iter(lanes)), tunnel[1])
         return tunnel

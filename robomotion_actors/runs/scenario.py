@@ -505,10 +505,10 @@ class Scenario(_Table):
                 "control: a turn is built only before any reversal of a run so far (turns "
                 "first, then reversals)"
             )
-        if len(order) > 1 and sides[1] != 2:
+        if len(order) > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
             raise ValueError(
-                "control: a request after a turn is built for a robot one tunnel wide only "
-                "(sides = [a, 2, 2] or [a, 2, 4])"
+                "control: a request after a turn is built for a robot one tunnel wide, or two "
+                "tunnels wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
             )
         return self
 
