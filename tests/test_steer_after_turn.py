@@ -23,7 +23,7 @@ from robomotion_actors.physics.rules import SLIDE
 from robomotion_actors.roles import Free, LMain, turn
 from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.builders import box
-from robomotion_actors.runs.controller import ControlError, tunnel_of_cell
+from robomotion_actors.runs.controller import tunnel_of_cell
 from robomotion_actors.runs.scenario import Scenario, load_scenario
 from robomotion_actors.runs.sim import Simulation
 from robomotion_actors.runtime.actor import MOVED
@@ -154,15 +154,19 @@ def test_the_controller_counts_a_one_tunnel_wide_robots_tunnels_by_level_after_a
     assert controller.idle and controller.done[-1].acknowledged == 5
 
 
-def test_a_turn_is_still_refused_after_a_reversal():
-    """Turns are built only before any reversal: the controller takes a second turn, and refuses
-    one after a reversal in one line."""
+def test_a_turn_after_a_reversal_is_taken():
+    """The controller takes a second turn, a reversal, and a turn after it (a turn after a
+    reversal is built: tests/test_turn_after_reversal.py), numbering turns and reversals
+    apart."""
     sim = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10)
-    sim.controller.request("turn-left")
-    sim.controller.request("turn-left")
-    sim.controller.request("reverse")
-    with pytest.raises(ControlError, match="before any reversal"):
-        sim.controller.request("turn-right")
+    for kind in ("turn-left", "turn-left", "reverse", "turn-right"):
+        sim.controller.request(kind)
+    assert [(r["request"], r["count"]) for r in sim.controller.records()] == [
+        ("turn-left", 1),
+        ("turn-left", 2),
+        ("reverse", 1),
+        ("turn-right", 3),
+    ]
 
 
 # -- whole runs ---------------------------------------------------------------------------------

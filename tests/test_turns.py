@@ -276,25 +276,18 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
             },
             "two tunnels wide and one high",
         ),
-        (
-            {
-                "world": {"shape": "box", "sides": [8, 2, 2]},
-                "control": [{"request": "turn-left", "at": 9}, {"request": "reverse", "at": 3}],
-            },
-            "before any reversal",
-        ),
     ],
     ids=[
         "cube",
         "three-stacked",
         "three-side-by-side",
         "two-by-two",
-        "reverse-then-turn",
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot one tunnel wide, before any reversal of the run (reversals may
-    follow them): anything else is a one-line ScenarioError, not a run that never turns."""
+    """Turns are built for a robot one tunnel wide and one or two high, or two wide and one high
+    (before or after reversals: tests/test_turn_after_reversal.py): anything else is a one-line
+    ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
     assert message in str(info.value) and "\n" not in str(info.value)
@@ -425,18 +418,25 @@ def test_the_level_above_turns_only_where_the_bottom_tells_it_to():
 
 def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnels():
     """Live (robomotion control): a second turn or a reversal after a turn of two tunnels side by
-    side is queued (tests/test_steer_after_wide_turn.py runs them), as one tunnel wide; a turn
-    after a reversal is still refused in one line."""
+    side is queued (tests/test_steer_after_wide_turn.py runs them), and a turn after that
+    reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two is
+    still refused a turn in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
     wide = Simulation(box(8, 4, 2), seed=1, goal=None, max_steps=10).controller
-    wide.request("turn-left")
-    wide.request("turn-left")
-    wide.request("reverse")
-    assert [r["request"] for r in wide.records()] == ["turn-left", "turn-left", "reverse"]
-    with pytest.raises(ControlError, match="before any reversal"):
-        wide.request("turn-right")
+    for kind in ("turn-left", "turn-left", "reverse", "turn-right"):
+        wide.request(kind)
+    assert [r["request"] for r in wide.records()] == [
+        "turn-left",
+        "turn-left",
+        "reverse",
+        "turn-right",
+    ]
+    square = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
+    square.request("reverse")
+    with pytest.raises(ControlError, match="two tunnels wide and one high"):
+        square.request("turn-left")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")

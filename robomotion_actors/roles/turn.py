@@ -78,8 +78,10 @@ temporary child (:meth:`Puller._reverse`), ``J_GONE`` goes on across a reversal,
 junction's row with no left neighbour takes the outer tunnel as one once reversed
 (``_LEFT_LATER``).
 
-Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, both at once,
-a turn after a reversal.
+A turn after a reversal needs nothing more: every role here reads its frame from its L-group
+(reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
+
+Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, both at once.
 """
 
 from __future__ import annotations

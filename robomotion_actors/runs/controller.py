@@ -149,11 +149,6 @@ class Controller:
                 f"{kind}: turns are built for a robot one tunnel wide and one or two high, or "
                 f"two tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
             )
-        if kind != REVERSE and self.reversals:
-            raise ControlError(
-                f"{kind}: a turn is built only before any reversal of a run so far (turns "
-                "first, then reversals)"
-            )
         if self.turns and not (column or row):
             raise ControlError(
                 f"{kind}: a request after a turn is built for a robot one tunnel wide, or two "

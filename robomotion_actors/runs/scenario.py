@@ -496,16 +496,7 @@ class Scenario(_Table):
                 'two tunnels wide and one high, only (shape = "box", sides = [a, 2, 2], '
                 "[a, 2, 4] or [a, 4, 2])"
             )
-        # (In the order the simulation makes them: by step, then by distance.)
-        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
-        requests = [c.request for c in order]
-        after = requests[requests.index("reverse") :] if "reverse" in requests else []
-        if any(r != "reverse" for r in after):
-            raise ValueError(
-                "control: a turn is built only before any reversal of a run so far (turns "
-                "first, then reversals)"
-            )
-        if len(order) > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
+        if len(self.control) > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
             raise ValueError(
                 "control: a request after a turn is built for a robot one tunnel wide, or two "
                 "tunnels wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
