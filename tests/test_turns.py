@@ -271,10 +271,10 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 4]},
+                "world": {"shape": "box", "sides": [8, 4, 6]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "two tunnels wide and one high",
+            "two tunnels wide and one or two high",
         ),
         (
             {

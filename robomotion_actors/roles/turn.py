@@ -66,6 +66,13 @@ from the inner junction's ``G``).  In the new frame the two sections are side ne
 ``+x``: the outer one's rows ``HAS_RIGHT``, those the inner front makes ``HAS_LEFT``), so the
 inner front waits for the outer columns and the outer back for the inner one.
 
+Two by two tunnels (box ``a x 4 x 4``): the bottom outer one decides, for all four.  Its ``Y``
+asks everyone first, committing nobody: the level above (J_LPREP), which asks the inner upper
+tunnel (a J_SIDE prep) before it answers; a no, and the slice is passed with nobody told.  Then
+it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only on its yes the
+level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
+held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
+
 A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
 old section and by the junction while it takes the old section in (:func:`holds_reverse`): in
 the new section only a backend acts on the controller's, and that exists only once the junction
@@ -73,8 +80,8 @@ is gone; it passes the reversal on to the L-mains ahead.  A second turn likewise
 only a backend acts on the controller's CHANGE-DIRECTION and passes it on ahead to the front
 (:func:`relay_turn`, :func:`turn_question`), which decides with its own frame's ``side``.
 
-Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, both at once,
-a turn after a reversal, any request after a turn of side-by-side tunnels.
+Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, a turn after a
+reversal, any request after a turn of side-by-side tunnels.
 """
 
 from __future__ import annotations
@@ -250,13 +257,19 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
     phase = m.phase
     if kind == o.JUNCTION and face == m.up and m.status == o.ALT_FRONT:
         if m.pending is not None and phase == 0 and body:
-            m.phase = T_AGREED if body[0] == 1 else T_PASS
+            if _side_state(m, _SQ) == 1:  # two by two: the answer to J_LPREP
+                _set_bits(m, _SQ, 2 if body[0] == 1 else 3)
+            elif body[0] == 1 or _side_state(m, _SIDE_ASK) == 2:
+                # (Two by two: once the inner tunnel is told, the level above held, it turns.)
+                m.phase = T_AGREED
+            else:
+                m.phase = T_PASS
             ctx.stay_awake()
         return
     if kind == o.JUNCTION and face == OPPOSITE[m.up] and m.status == o.ALT_FRONT:
         # J_BELOW: the L-group below has passed this slice (no longer an alt-frontend)
         if m.pending is not None and phase == 0 and len(body) == 2 and body[0] == 1:
-            if body[1] != o.ALT_FRONT:
+            if body[1] != o.ALT_FRONT and not held(m):
                 m.phase = T_PASS
         ctx.stay_awake()
         return
@@ -264,7 +277,11 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
         return
     count, turn = m.pending
     if kind == o.BECOME_HEADLESS and phase == T_HEADLESS:
-        if body[0] == 1 and m.status == o.TRUE_FRONT and not ctx.touching(m.fwd):
+        if (
+            body[0] == 1
+            and m.status == o.TRUE_FRONT
+            and (not ctx.touching(m.fwd) or square_committed(m))
+        ):
             m.phase = T_COMMIT
             ctx.ask(OPPOSITE[m.fwd], o.JUNCTION, (J_COMMIT, count, turn))
         else:
@@ -288,6 +305,8 @@ def headless_question(m: LMain, ctx, face: int, kind: int, body: tuple):
     J_LEVEL to the L-main above a deciding ``Y`` (from below)."""
     if kind == o.JUNCTION and body and body[0] == J_LEVEL and face == OPPOSITE[m.up]:
         return level_question(m, ctx, body)
+    if kind == o.JUNCTION and body and body[0] == J_LPREP and face == OPPOSITE[m.up]:
+        return level_prep(m, ctx, body)
     if kind == o.JUNCTION and body and (body[0] == J_SIDE or body[0] == J_PROBE):
         return side_question(m, ctx, face, body)
     if kind == o.JUNCTION and body and body[0] == J_GONE:
@@ -409,7 +428,7 @@ def child_question(c, ctx, face: int, body: tuple):
         return side_relay(c, ctx, face, body)
     if tag == J_GONE:
         return gone_relay(ctx, face, body)
-    if tag == J_LEVEL:
+    if tag == J_LEVEL or tag == J_LPREP:
         return level_relay(c, ctx, face, body)
     if tag == J_BELOW:
         return (1, c.status) if c.child == o.LCHILD1 and face == c.outward() else None
@@ -444,8 +463,12 @@ def ask_level(m: LMain, ctx) -> bool:
     """The bottom's alt-frontend ``Y`` with a turn pending and a tunnel above: ask it (through
     ``Y``'s L-child-1) to turn at the same slice.  An alt-frontend above expecting the turn: wait
     for the bottom's word, or until the L-group below it has passed.  True while waiting."""
-    if m.phase == T_AGREED or m.phase == T_PASS:
+    if m.phase == T_AGREED:
+        return tell_inner_above(m, ctx)  # two by two: the outer upper level tells the inner one
+    if m.phase == T_PASS:
         return False
+    if square_decider(m):
+        return decide_square(m, ctx)  # two by two: ask everyone first, then commit
     side = ask_side(m, ctx)  # side-by-side tunnels: the outer one tells the inner one
     if side is not None:
         return side
@@ -468,7 +491,8 @@ def level_relay(c, ctx, face: int, body: tuple):
     """``Y``'s L-child-1: pass J_LEVEL on to the L-main above, and give its answer."""
     if face != c.to_main() or c.child != o.LCHILD1:
         return None
-    state = c.relaying >> _LEVEL_SHIFT & 3
+    shift = _LEVEL_SHIFT if body[0] == J_LEVEL else _LPREP_SHIFT
+    state = c.relaying >> shift & 3
     if state >= 2:
         return (1 if state == 2 else 0,)
     out = c.outward()
@@ -476,7 +500,7 @@ def level_relay(c, ctx, face: int, body: tuple):
         return None  # nobody above yet: the level above has not reached this slice
     if not ctx.asking(out, o.JUNCTION):
         ctx.ask(out, o.JUNCTION, body)
-    c.relaying |= 1 << _LEVEL_SHIFT
+    c.relaying |= 1 << shift
     return None
 
 
@@ -486,10 +510,12 @@ def level_reply(c, ctx, face: int, body: tuple) -> None:
     if c.child == o.LCHILD2:
         side_relay_reply(c, ctx, face, body)
         return
-    if face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and len(body) == 3:
-        c.relaying &= ~(3 << _LEVEL_SHIFT)  # a free module in the L-main's place: not yet, again
-    elif face == c.outward() and c.relaying >> _LEVEL_SHIFT & 3 == 1 and body:
-        c.relaying = c.relaying & ~(3 << _LEVEL_SHIFT) | (2 if body[0] == 1 else 3) << _LEVEL_SHIFT
+    # (The two by two decider's J_LPREP is answered before its J_LEVEL is asked.)
+    shift = _LPREP_SHIFT if c.relaying >> _LPREP_SHIFT & 3 == 1 else _LEVEL_SHIFT
+    if face == c.outward() and c.relaying >> shift & 3 == 1 and len(body) == 3:
+        c.relaying &= ~(3 << shift)  # a free module in the L-main's place: not yet, again
+    elif face == c.outward() and c.relaying >> shift & 3 == 1 and body:
+        c.relaying = c.relaying & ~(3 << shift) | (2 if body[0] == 1 else 3) << shift
 
 
 def level_question(m: LMain, ctx, body: tuple):
@@ -499,7 +525,7 @@ def level_question(m: LMain, ctx, body: tuple):
     _, count, turn, rev = body
     if m.status == o.ALT_FRONT and m.phase == T_AGREED:
         return (1,)
-    if rev != m.rev or m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+    if rev != m.rev:
         return (0,)
     if (
         m.status == o.ALT_FRONT
@@ -1012,8 +1038,10 @@ def side_k(m) -> int:
 
 def side_on(m) -> int:
     """Flags for INIT-LMAIN from the true-frontend ``m``: the countdown, one slice on."""
-    k = side_k(m)
-    return k << _SIDE_K if k >= 1 and m.pending is not None else 0
+    if m.pending is None:
+        return 0
+    k, t = side_k(m), tent_k(m)
+    return (k << _SIDE_K if k >= 1 else 0) | (t << _TENT if t >= 1 and k < 0 else 0)
 
 
 def _side_state(m, shift: int) -> int:
@@ -1086,6 +1114,12 @@ def side_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
         return not body  # the L-main behind told to drop its outer neighbour (k = 3)
     if len(body) != 1:
         return False  # a free module's answer (nobody of an L-group there yet): asked again
+    if _side_state(m, _PREP) == 1 and face != OPPOSITE[m.up] and face != m.up:
+        # Two by two: the answer to a J_SIDE prep passed on along the inner tunnel, or the outer
+        # upper level's to the inner one beside it.
+        _set_bits(m, _PREP, 2 if body[0] == 1 else 3)
+        ctx.stay_awake()
+        return True
     if face == m.fwd:  # a J_SIDE passed on along the inner tunnel
         if _side_state(m, _SIDE_ASK) == 1:
             _set_bits(m, _SIDE_ASK, 2 if body[0] == 1 else 3)
@@ -1094,6 +1128,11 @@ def side_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
         return False
     if face != m.side and face != OPPOSITE[m.side]:
         return False
+    if m.status == o.ALT_FRONT and m.phase == T_AGREED and _side_state(m, _SIDE_ASK) == 1:
+        # Two by two: the outer upper level, agreed with its bottom, told the inner one.
+        _set_bits(m, _SIDE_ASK, 2 if body[0] == 1 else 3)
+        ctx.stay_awake()
+        return True
     if m.status != o.ALT_FRONT or m.pending is None or m.phase != 0:
         return True
     bit = toward(m, m.pending[1])
@@ -1111,6 +1150,8 @@ def side_question(m: LMain, ctx, face: int, body: tuple):
     from the side at the outer ``Y``'s slice, then from behind) to an L-main."""
     if body[0] == J_PROBE:
         return (1,) if face == m.side or face == OPPOSITE[m.side] else None
+    if len(body) == 6:
+        return side_prep(m, ctx, body)
     if len(body) != 5:
         return None
     _, k, count, turn, rev = body
@@ -1154,10 +1195,11 @@ def side_relay(c, ctx, face: int, body: tuple):
     to_main, out = c.to_main(), c.outward()
     if body[0] == J_PROBE and face != to_main:
         return (1,)
+    prep = len(body) == 6  # two by two: the prep of the inner upper level (its own bits)
     if face == to_main:
-        shift, onward = _SIDE_OUT, out
+        shift, onward = _PREP_OUT if prep else _SIDE_OUT, out
     elif face == out and body[0] == J_SIDE:
-        shift, onward = _SIDE_IN, to_main
+        shift, onward = _PREP_IN if prep else _SIDE_IN, to_main
     else:
         return None
     state = c.relaying >> shift & 3
@@ -1173,6 +1215,8 @@ def side_relay(c, ctx, face: int, body: tuple):
 
 def side_relay_reply(c, ctx, face: int, body: tuple) -> None:
     shift = _SIDE_OUT if face == c.outward() else _SIDE_IN if face == c.to_main() else -1
+    if shift >= 0 and c.relaying >> (shift + _PREP_OUT - _SIDE_OUT) & 3 == 1:
+        shift += _PREP_OUT - _SIDE_OUT  # the answer to a prep relayed that way
     if shift < 0 or c.relaying >> shift & 3 != 1:
         return
     if len(body) != 1:  # not (yet) an L-group there: ask again
@@ -1223,6 +1267,184 @@ def gone_relay(ctx, face: int, body: tuple):
     """The outer junction row's L-child-2 place: J_GONE goes on, straight through, to its L-main."""
     ctx.ask(OPPOSITE[face], o.JUNCTION, body)
     return ()
+
+
+# -- two by two tunnels (box a x 4 x 4): the bottom outer tunnel asks everyone, then commits ---
+J_LPREP = 18  # (J_LPREP, count, turn, rev): the bottom outer tunnel's deciding ``Y``, through its
+# L-child-1, to the L-main above: could you (and the inner tunnel beside you) turn here?  (1,):
+# yes, and it holds (it has the turn pending and waits for the word below, J_BELOW); (0,): no.
+# Nothing is committed by it: the J_LEVEL that follows commits.
+_PREP = 20  # L-main flags, 2 bits: a J_SIDE prep asked (1), answered yes (2), no (3)
+_PREP_KEY = 22  # L-main flags, 2 bits: k + 1 of that prep (a later decision's prep is another)
+_TENT = 24  # L-main flags, 2 bits: k + 1 of the countdown a prep found (tentative: 1 holds)
+_SQ = 26  # L-main flags, 2 bits: the decider's J_LPREP asked (1), answered yes (2), no (3)
+_LPREP_SHIFT = 38  # L-child-1 ``relaying`` bits: a relayed J_LPREP (1 asked, 2 yes, 3 no)
+_PREP_OUT, _PREP_IN = 40, 42  # L-child-2 ``relaying`` bits: a relayed J_SIDE prep, each way
+
+
+def tent_k(m) -> int:
+    """The tentative countdown a J_SIDE prep left with ``m`` (-1: none)."""
+    return (m.flags >> _TENT & 3) - 1
+
+
+def held(m) -> bool:
+    """An inner upper alt-frontend one slice before the turning slice a prep found: it does not
+    pass it on the word below (J_BELOW), only once told its countdown (J_SIDE), so that it can
+    still turn at the next slice, and not before the outer tunnel has (:func:`side_prep`)."""
+    return side_k(m) < 0 and tent_k(m) == 1
+
+
+def _outer(m) -> bool:
+    """Beside another tunnel, and none toward the new direction (the outer one)."""
+    return bool(m.flags & (o.HAS_LEFT | o.HAS_RIGHT)) and not m.flags & toward(m, m.pending[1])
+
+
+def square_decider(m: LMain) -> bool:
+    """The bottom outer tunnel of two by two, not yet told anything: it decides."""
+    flags = m.flags
+    return bool(flags & o.HAS_ABOVE and not flags & o.HAS_BELOW and side_k(m) < 0 and _outer(m))
+
+
+def _inner_face(m) -> int:
+    return m.side if m.flags & o.HAS_RIGHT else OPPOSITE[m.side]
+
+
+def decide_square(m: LMain, ctx) -> bool:
+    """The bottom outer alt-frontend ``Y`` of two by two, complete, with a turn pending.  Asked
+    first, without committing anyone (J_LPREP): the level above, which asks the inner upper tunnel
+    beside it in turn (a J_SIDE prep); a no: this slice is passed, nobody has been told anything.
+    Then the inner bottom tunnel (J_SIDE, which commits it, or answers no having changed nothing:
+    this slice is passed), and only on its yes the level above (J_LEVEL: it held, so it agrees),
+    which then tells the inner one above (J_SIDE: it held too, so it agrees).  A no after a yes
+    thus never leaves one tunnel committed and another not.  True while waiting."""
+    count, turn = m.pending
+    up = m.up
+    state = _side_state(m, _SQ)
+    if state == 0 or (state == 1 and not ctx.asking(up, o.JUNCTION)):
+        ctx.ask(up, o.JUNCTION, (J_LPREP, count, turn, m.rev))
+        _set_bits(m, _SQ, 1)
+        ctx.stay_awake()
+        return True
+    if state == 1:
+        return True
+    if state == 3:
+        m.phase = T_PASS
+        return False
+    side = ask_side(m, ctx)  # the inner bottom tunnel: committed, or nothing changed
+    if side is not None:
+        return side
+    if not ctx.asking(up, o.JUNCTION):
+        ctx.ask(up, o.JUNCTION, (J_LEVEL, count, turn, m.rev))
+    ctx.stay_awake()
+    return True
+
+
+def square_committed(m: LMain) -> bool:
+    """An outer ``Y`` of two by two that has told the inner tunnel beside it to turn (the bottom
+    one, with the level above held; the upper one, agreed with its bottom): it turns whatever is
+    ahead of it.  There, in the old frame, is the inner new section's first L-main place, which
+    the inner tunnel, told, may fill first (serial, drop 0.3, seed 2, left, the request at step
+    49: the outer bottom ``Y`` called its turn off, the three others turned)."""
+    if not m.flags & (o.HAS_LEFT | o.HAS_RIGHT) or _side_state(m, _SIDE_ASK) != 2:
+        return False
+    return bool(m.flags & o.HAS_BELOW or m.flags & o.HAS_ABOVE and _side_state(m, _SQ) == 2)
+
+
+def tell_inner_above(m: LMain, ctx) -> bool:
+    """The outer upper level of two by two, agreed with its bottom: before it takes the front,
+    it tells the inner tunnel beside it its countdown (J_SIDE), as the bottom did.  True while
+    waiting for the answer (a new role would drop the question)."""
+    if not m.flags & o.HAS_BELOW or m.pending is None or not _outer(m):
+        return False
+    state = _side_state(m, _SIDE_ASK)
+    if state >= 2:
+        return False
+    face = _inner_face(m)
+    if state == 0 or not ctx.asking(face, o.JUNCTION):
+        count, turn = m.pending
+        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, m.rev))
+        _set_bits(m, _SIDE_ASK, 1)
+    ctx.stay_awake()
+    return True
+
+
+def level_prep(m: LMain, ctx, body: tuple):
+    """J_LPREP to the L-main above the two by two decider: could this level turn at this slice
+    (as for J_LEVEL), and could the inner tunnel beside it turn 2 slices on (a J_SIDE prep)?  A
+    yes leaves it holding: the turn pending, it waits for the word below (J_BELOW) as any level
+    above; nothing else changes."""
+    _, count, turn, rev = body
+    if not (
+        rev == m.rev
+        and m.status == o.ALT_FRONT
+        and m.phase == 0
+        and (m.pending is None or m.pending == (count, turn))
+        and count == m.turn + 1
+        and not ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)
+    ):
+        return (0,)
+    if m.pending is None:
+        m.pending = (count, turn)
+        ctx.stay_awake()
+    if not _outer(m):
+        return (1,)
+    state = _prep_state(m, 2)
+    if state >= 2:
+        return (1 if state == 2 else 0,)
+    face = _inner_face(m)
+    if state == 0 or not ctx.asking(face, o.JUNCTION):
+        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, rev, 1))
+        _set_prep(m, 2, 1)
+    return None
+
+
+def _prep_state(m, k: int) -> int:
+    if (m.flags >> _PREP_KEY & 3) != k + 1:
+        return 0  # the prep of another decision (or none)
+    return _side_state(m, _PREP)
+
+
+def _set_prep(m, k: int, state: int) -> None:
+    _set_bits(m, _PREP_KEY, k + 1)
+    _set_bits(m, _PREP, state)
+
+
+def side_prep(m: LMain, ctx, body: tuple):
+    """A J_SIDE prep (J_SIDE with a sixth element), along the inner upper tunnel of two by two: the
+    same way as J_SIDE (could it turn ``k`` slices on?), but it changes nothing but the turn
+    pending and the tentative countdown (so that the alt-frontend a slice before the one found
+    holds there: :func:`held`)."""
+    _, k, count, turn, rev, _ = body
+    if rev != m.rev or count != m.turn + 1 or k > 2:
+        return (0,)
+    status = m.status
+    ahead = status == o.MIDDLE or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
+    if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
+        return None  # the L-main ahead is being made: asked once it is
+    if ahead and k >= 1:
+        state = _prep_state(m, k)
+        if state == 0 or (state == 1 and not ctx.asking(m.fwd, o.JUNCTION)):
+            ctx.ask(m.fwd, o.JUNCTION, (J_SIDE, k - 1, count, turn, rev, 1))
+            _set_prep(m, k, 1)
+            return None
+        if state == 1:
+            return None
+        return (1 if state == 2 else 0,)
+    # Yes only if its front is at most one slice past the outer ``Y``'s: were it at the turning
+    # slice already, it would turn (once told) before the outer tunnel, whose ``Y`` would then
+    # find the inner new section's first L-main place, right ahead of it, taken (asynchronous,
+    # drop 0.3, seed 3, left: it called its turn off).  The alt-frontend one slice on holds.
+    if status == o.ALT_FRONT and k >= 1:
+        if k == 1 and (m.phase != 0 or ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)):
+            return (0,)
+    elif status != o.TRUE_FRONT or k < 2:
+        return (0,)
+    if m.pending is None:
+        m.pending = (count, turn)
+    if side_k(m) < 0:
+        _set_bits(m, _TENT, k + 1)
+    ctx.stay_awake()
+    return (1,)
 
 
 __all__ = [

@@ -132,10 +132,13 @@ class Controller:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
         column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 2
         row = len({t[1] for t in self.tunnels}) == 1 and len(self.tunnels) == 2
-        if kind != REVERSE and not (column or row):
+        square = len({t[0] for t in self.tunnels}) == 2 == len({t[1] for t in self.tunnels})
+        square = square and len(self.tunnels) == 4
+        if kind != REVERSE and not (column or row or square):
             raise ControlError(
                 f"{kind}: turns are built for a robot one tunnel wide and one or two high, or "
-                f"two tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
+                "two tunnels wide and one or two high, only (this one has "
+                f"{len(self.tunnels)} tunnels)"
             )
         if kind != REVERSE and self.reversals:
             raise ControlError(

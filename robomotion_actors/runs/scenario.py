@@ -490,11 +490,11 @@ class Scenario(_Table):
         if not turns:
             return self
         sides = self.world.sides if self.world.shape == "box" else None
-        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
+        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2), (4, 4)):
             raise ValueError(
                 "control: turns are built for a robot one tunnel wide and one or two high, or "
-                'two tunnels wide and one high, only (shape = "box", sides = [a, 2, 2], '
-                "[a, 2, 4] or [a, 4, 2])"
+                'two tunnels wide and one or two high, only (shape = "box", sides = [a, 2, 2], '
+                "[a, 2, 4], [a, 4, 2] or [a, 4, 4])"
             )
         # (In the order the simulation makes them: by step, then by distance.)
         order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
