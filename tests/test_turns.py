@@ -271,10 +271,10 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 4]},
+                "world": {"shape": "box", "sides": [8, 4, 6]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "two tunnels wide and one high",
+            "two tunnels wide and one or two high",
         ),
     ],
     ids=[
@@ -419,8 +419,9 @@ def test_the_level_above_turns_only_where_the_bottom_tells_it_to():
 def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnels():
     """Live (robomotion control): a second turn or a reversal after a turn of two tunnels side by
     side is queued (tests/test_steer_after_wide_turn.py runs them), and a turn after that
-    reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two is
-    still refused a turn in one line."""
+    reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two turns
+    (tests/test_turns_2x2.py) but is refused, in one line, a turn after a reversal and any
+    request after a turn."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -435,8 +436,13 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     ]
     square = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
     square.request("reverse")
-    with pytest.raises(ControlError, match="two tunnels wide and one high"):
+    with pytest.raises(ControlError, match="a turn after a reversal is built"):
         square.request("turn-left")
+    square = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
+    square.request("turn-left")
+    for kind in ("reverse", "turn-right"):
+        with pytest.raises(ControlError, match="a request after a turn is built"):
+            square.request(kind)
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")
