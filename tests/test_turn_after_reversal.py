@@ -128,3 +128,30 @@ def test_a_reversed_front_takes_a_turn_in_its_own_frame():
     reversed_back.phase = 2  # F_REVERSED: it was a backend
     reversed_back.on_tell(ctx, o.CONTROLLER_FACE, o.CHANGE_DIRECTION, (1, o.LEFT))
     assert reversed_back.pending is None and ctx.to_ctl == []
+
+
+def test_the_routes_sweep_of_runs_steering_plans_and_checks_each_family():
+    """``python -m robomotion_actors.runs.steering --routes ...`` (the robustness figures of
+    docs/turns.md): each family's legs follow its requests (facing -x a left turn goes to -y; a U
+    turns the same way twice, an S both ways), an unknown family is refused, and one run of a
+    turn after a reversal passes with every leg done."""
+    from robomotion_actors.runs.steering import ROUTES, route_plan, route_run
+
+    assert route_plan("reverse-after-turn", "turn-right")[0] == [("+x", 3), ("-y", 4), ("+y", 4)]
+    assert [d for d, _ in route_plan("u", "turn-left")[0]] == ["+x", "+y", "-x", "+x"]
+    assert [d for d, _ in route_plan("s", "turn-left")[0]] == ["+x", "+y", "+x", "-x"]
+    legs, requests, back = route_plan("turn-after-reversal", "turn-left")
+    assert [d for d, _ in legs] == ["+x", "-x", "-y", "+y"] and back
+    assert [k for k, _ in requests] == ["reverse", "turn-left", "reverse"]
+    assert route_plan("turn-reverse-turn", "turn-left")[0][-1] == ("+x", 4)
+    assert set(ROUTES) == {
+        "reverse-after-turn",
+        "u",
+        "s",
+        "turn-after-reversal",
+        "turn-reverse-turn",
+    }
+    with pytest.raises(ValueError, match="unknown route family"):
+        route_plan("zigzag", "turn-left")
+    r = route_run("turn-after-reversal", (8, 2, 2), 1, "serial", 0.0, "turn-left")
+    assert r["ok"] and r["violations"] == 0 and not r["deadlock"] and None not in r["legs_done_at"]

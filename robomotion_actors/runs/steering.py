@@ -36,6 +36,14 @@ box ``length x 2 x 2`` (the robot turns are built for so far; ``--turn``):
   axis at full speed from step ``at + full_effect`` on would be where it is at ``T``.
 
     python -m robomotion_actors.runs.steering --turn --length 8 --seeds 5 [--right]
+
+and a robustness sweep of routes with several requests (``--routes``: the families of
+:data:`ROUTES`, on boxes ``--boxes``, seeds ``--first-seed`` .. ``--seeds``, the three models,
+drop 0 and 0.3, the first turn left and right); a run passes with no violation, no deadlock, a
+front skew of at most 1, every leg done, every request acknowledged and, when the route ends
+with a reversal, its last leg in at most 1.5 times the steps of the one before:
+
+    python -m robomotion_actors.runs.steering --routes reverse-after-turn,u,s --boxes 8x4x2
 """
 
 from __future__ import annotations
@@ -220,6 +228,77 @@ def sweep_run(side: int, seed: int, faults: str, schedule: str, model: str) -> d
     }  # fmt: skip
 
 
+# Route families: (legs, requests at distances) for a first turn ``t`` ("turn-left" or
+# "turn-right"), its new axis ``a`` ("+y" or "-y") and ``b`` the opposite one.  Facing -y (after a
+# left turn, reversed) left is +x; facing +y it is -x.
+_OTHER = {"turn-left": "turn-right", "turn-right": "turn-left"}
+_LEFT_OF = {"+y": "-x", "-y": "+x", "-x": "-y", "+x": "+y"}
+_RIGHT_OF = {"+y": "+x", "-y": "-x", "-x": "+y", "+x": "-y"}
+
+
+def _turned(axis: str, kind: str) -> str:
+    return (_LEFT_OF if kind == "turn-left" else _RIGHT_OF)[axis]
+
+
+def _opposite(axis: str) -> str:
+    return ("-" if axis[0] == "+" else "+") + axis[1]
+
+
+def route_plan(family: str, t: str) -> tuple[list, list, bool]:
+    """The legs, the requests (kind, at distance) and whether the route ends with a reversal."""
+    a = _turned("+x", t)
+    b = _opposite(a)
+    if family == "reverse-after-turn":
+        return [("+x", 3), (a, 4), (b, 4)], [(t, 2), ("reverse", 7)], True
+    if family in ("u", "s"):  # a second turn the same way (a U) or the other way (an S)
+        second = t if family == "u" else _OTHER[t]
+        c = _turned(a, second)
+        legs = [("+x", 3), (a, 5), (c, 4), (_opposite(c), 4)]
+        return legs, [(t, 2), (second, 6), ("reverse", 12)], True
+    if family == "turn-after-reversal":
+        c = _turned("-x", t)
+        legs = [("+x", 3), ("-x", 4), (c, 4), (_opposite(c), 4)]
+        return legs, [("reverse", 3), (t, 6), ("reverse", 11)], True
+    if family == "turn-reverse-turn":
+        c = _turned(b, "turn-left")
+        legs = [("+x", 3), (a, 4), (b, 4), (c, 4)]
+        return legs, [(t, 2), ("reverse", 7), ("turn-left", 10)], False
+    raise ValueError(f"unknown route family {family!r}; choose from {', '.join(ROUTES)}")
+
+
+ROUTES = ("reverse-after-turn", "u", "s", "turn-after-reversal", "turn-reverse-turn")
+
+
+def route_run(
+    family: str, sides: tuple[int, int, int], seed: int, model: str, drop: float, turn: str
+) -> dict[str, Any]:
+    """One run of the routes sweep, and whether it passed."""
+    legs, requests, back = route_plan(family, turn)
+    sim = Simulation(
+        box_layout(*sides),
+        model=model,
+        seed=seed,
+        goal=None,
+        max_steps=3000,
+        faults=Faults(drop=drop),
+        control=[(kind, None, float(at)) for kind, at in requests],
+        route=legs,
+    )
+    m = asyncio.run(sim.run()).metrics
+    done = [leg["done_at"] for leg in m["route"]]
+    acknowledged = all(c["acknowledged"] is not None for c in m["control"])
+    ok = m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    ok = ok and None not in done and acknowledged
+    if ok and back:
+        ok = done[-1] - done[-2] <= 1.5 * (done[-2] - done[-3])
+    return {
+        "family": family, "box": "x".join(map(str, sides)), "seed": seed, "model": model,
+        "drop": drop, "turn": turn, "ok": ok, "violations": m["violations"],
+        "deadlock": bool(m["deadlock"]), "front_skew": m["front_skew"], "legs_done_at": done,
+        "acknowledged": acknowledged,
+    }  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--side", type=int, default=8)
@@ -237,7 +316,26 @@ def main() -> None:
     p.add_argument("--width", type=int, default=2, help="turn: the box's width (2 or 4)")
     p.add_argument("--height", type=int, default=2, help="turn: the box's height (2 or 4)")
     p.add_argument("--right", action="store_true", help="turn: a right turn instead")
+    p.add_argument("--routes", default="", help="the routes sweep: families, comma-separated")
+    p.add_argument("--boxes", default="8x2x2", help="routes: boxes, comma-separated (8x4x2)")
     args = p.parse_args()
+    if args.routes:
+        counts = {"runs": 0, "failed": 0, "violations": 0, "deadlocks": 0}
+        for family in args.routes.split(","):
+            for sides in (tuple(int(v) for v in b.split("x")) for b in args.boxes.split(",")):
+                for seed in range(args.first_seed, args.seeds + 1):
+                    for model in MODELS:
+                        for drop in (0.0, 0.3):
+                            for turn in ("turn-left", "turn-right"):
+                                r = route_run(family, sides, seed, model, drop, turn)
+                                counts["runs"] += 1
+                                counts["violations"] += r["violations"]
+                                counts["deadlocks"] += r["deadlock"]
+                                if not r["ok"]:
+                                    counts["failed"] += 1
+                                    print(json.dumps(r), flush=True)
+        print(json.dumps(counts))
+        return
     if args.turn:
         for seed in range(1, args.seeds + 1):
             figures = turn_effect(
