@@ -291,6 +291,12 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
             and (not ctx.touching(m.fwd) or square_committed(m))
         ):
             m.phase = T_COMMIT
+            # No more INIT-LCHILD from here: the junction takes this L-group apart, and a copy
+            # still asked after a lost reply would recruit whoever comes into an L-child place
+            # next as an L-child of the old frame (a deadlock: box 8 x 2 x 4, turn right,
+            # reverse, turn left, asynchronous, drop 0.3, seed 4).
+            ctx.cancel(m.up, o.INIT_LCHILD)
+            ctx.cancel(m.side, o.INIT_LCHILD)
             ctx.ask(OPPOSITE[m.fwd], o.JUNCTION, (J_COMMIT, count, turn))
         else:
             call_off(m, ctx, body[0] == 1)
