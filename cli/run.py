@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from robomotion_actors.checks.monitors.process import MonitorError
 from robomotion_actors.runs.checkpoint import (
     CheckpointError,
     Checkpoints,
@@ -203,6 +204,8 @@ def _run(
     except KeyboardInterrupt:
         fail("interrupted twice; stopped at once, no results written", 130)
     except CheckpointError as e:
+        fail(str(e))
+    except MonitorError as e:  # the invariant checks' process died
         fail(str(e))
     except OSError as e:  # the trace could not be written (disk full, permissions)
         fail(f"{e.filename or 'output'}: {e.strerror or e}")

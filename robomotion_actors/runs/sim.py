@@ -11,6 +11,8 @@ and ends when the last leg is done.
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+import os
 import resource
 import time
 from collections.abc import Callable, Sequence
@@ -18,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..checks.monitors import FrontSkewMonitor, InvariantMonitor, Violation
+from ..checks.monitors.process import MonitorProcess
 from ..heap import settled
 from ..output.trace import TraceWriter
 from ..physics.lattice import BITS, MASK, OFFSET, unpack
@@ -31,6 +34,9 @@ from .controller import Controller, TunnelOf, tunnel_of_cell
 from .route import Route
 
 MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
+MONITOR_PROCESS_MODULES = 20_000
+"""From this many modules up, the invariant checks run in a process of their own, beside
+the simulation, when the machine has a second core (the same violations, the same run)."""
 BASELINE_RESULTS = frozenset({"stability"})
 """Violations that are a baseline's result, not a failure (SPEC 3): Waterflow is blind to
 gravity, so how often it breaks the force limit is one of its figures."""
@@ -112,6 +118,7 @@ class Simulation:
         controller_options: dict[str, Any] | None = None,
         restore: dict[str, Any] | None = None,
         route: Sequence[tuple[str, int]] = (),
+        monitor_process: bool | None = None,
     ) -> None:
         if model not in MODELS:
             raise ValueError(f"unknown execution model {model!r}; choose from {sorted(MODELS)}")
@@ -126,6 +133,8 @@ class Simulation:
         self.max_steps = max_steps
         self.faults = faults or Faults()
         self.monitor_every = monitor_every
+        # The checks in a process of their own (None: from MONITOR_PROCESS_MODULES up).
+        self.monitor_process = monitor_process
         self.watchdog = watchdog
         self.heal_at = heal_at  # the faults stop at the end of this step (0: never)
         self.trace_path = trace_path
@@ -153,7 +162,7 @@ class Simulation:
             # and step loop as they were at the checkpoint's step boundary.
             self.runtime = restore["runtime"]
             self.world = self.runtime.world
-            self.monitor: InvariantMonitor | None = restore["monitor"]
+            self.monitor: InvariantMonitor | MonitorProcess | None = restore["monitor"]
             self.state: RunState | None = restore["state"]
             self.skew: FrontSkewMonitor | None = restore["skew"]
             self.controller = restore["controller"]
@@ -208,16 +217,16 @@ class Simulation:
         n = world.n
         started = time.perf_counter()
         fresh = self.state is None
+        if self.trace is None and self.trace_path:
+            self.trace = TraceWriter(self.trace_path, self.seed, self.scenario)
+        trace = self.trace
         if fresh:
-            self.monitor = InvariantMonitor(world.occ, n) if self.monitor_every > 0 else None
-        monitor = self.monitor
+            self.monitor = self._new_monitor() if self.monitor_every > 0 else None
+        monitor = self.monitor  # (a monitor process is stopped on every path: ``finally``)
         initial = list(monitor.initial_check()) if fresh and monitor is not None else []
         if fresh and monitor is not None:
             self.skew = FrontSkewMonitor(world.pos, [r.name for r in self.layout.roles])
         skew = self.skew
-        if self.trace is None and self.trace_path:
-            self.trace = TraceWriter(self.trace_path, self.seed, self.scenario)
-        trace = self.trace
         interrupted = False
         try:
             if trace is not None and fresh:
@@ -296,6 +305,8 @@ class Simulation:
                         checkpoints.save(self)
             if monitor is not None and st.pending:
                 violations.extend(monitor.check(t, st.pending))
+            if isinstance(monitor, MonitorProcess):
+                violations.extend(monitor.finish())  # (every check so far returned none)
             wall = st.wall + time.perf_counter() - started
             far = st.route.distance if st.route is not None else (world.sum_x - x0) / n
             metrics = self.metrics(t, far, reached, violations, wall)
@@ -320,7 +331,23 @@ class Simulation:
             if trace is not None:
                 trace.abort()
             raise
+        finally:
+            if isinstance(monitor, MonitorProcess):
+                monitor.close()  # (already stopped unless the run failed)
         return Outcome(metrics, violations, deadlock, interrupted)
+
+    def _new_monitor(self) -> InvariantMonitor | MonitorProcess:
+        """The invariant checks of a fresh run: in a process of their own if asked, or
+        (by default) for a large robot on a machine with a second core.  Not for a
+        run that writes checkpoints (they keep the monitors' state), nor inside a
+        daemonic worker (a sweep's), which may start no process."""
+        world = self.world
+        wanted = self.monitor_process
+        if wanted is None:
+            wanted = world.n >= MONITOR_PROCESS_MODULES and (os.cpu_count() or 1) > 1
+        if wanted and self.checkpoints is None and not multiprocessing.current_process().daemon:
+            return MonitorProcess(world.occ, world.n)
+        return InvariantMonitor(world.occ, world.n)
 
     def metrics(
         self, t: int, distance: float, reached: bool, violations: list[Violation], wall: float

@@ -61,11 +61,33 @@ class ConservationMonitor:
         self.checks += 1
         occ, at, where = self.occ, self.at, self.where
         zone = changed if isinstance(changed, set | frozenset) else set(changed)
+        problems, now = self._compare(zone, zone)
+        if problems:
+            # (Listed in the order of the cells, whatever the order of the set.)
+            problems, now = self._compare(sorted(zone), zone)
+        if problems:
+            self._resync()
+        else:
+            for cell in zone:
+                mid = occ.get(cell)
+                if mid is None:
+                    at.pop(cell, None)
+                else:
+                    at[cell] = mid
+            where.update(now)
+        return self._report(step, problems)
+
+    def _compare(
+        self, cells: Iterable[int], zone: set[int] | frozenset[int]
+    ) -> tuple[list[tuple[tuple[int, ...], str]], dict[int, int]]:
+        """The problems found in the changed ``cells`` (``zone``, in some order),
+        and who is in them now."""
+        occ, at, where = self.occ, self.at, self.where
         problems: list[tuple[tuple[int, ...], str]] = []
         if len(occ) != self.n:
             problems.append(((), f"{len(occ)} modules, expected {self.n}"))
         now: dict[int, int] = {}
-        for cell in zone:
+        for cell in cells:
             mid = occ.get(cell)
             if mid is None:
                 continue
@@ -94,7 +116,7 @@ class ConservationMonitor:
                             f"but that cell was not reported as changed",
                         )
                     )
-        for cell in zone:
+        for cell in cells:
             before = at.get(cell)
             if before is not None and before not in now and occ.get(cell) != before:
                 problems.append(
@@ -103,17 +125,7 @@ class ConservationMonitor:
                         f"module {before} left {unpack(cell)} and was not seen in any changed cell",
                     )
                 )
-        if problems:
-            self._resync()
-        else:
-            for cell in zone:
-                mid = occ.get(cell)
-                if mid is None:
-                    at.pop(cell, None)
-                else:
-                    at[cell] = mid
-            where.update(now)
-        return self._report(step, problems)
+        return problems, now
 
     def _report(self, step: int, problems: list[tuple[tuple[int, ...], str]]) -> list[Violation]:
         if not problems:
