@@ -28,28 +28,45 @@ it is connected again.  A violation reports the modules outside the main body
 
 from __future__ import annotations
 
+from array import array
 from collections import deque
 from collections.abc import Iterable, Mapping
 
-from ...physics.lattice import BITS, DELTA, MASK, OFFSET, unpack
+from ...physics.lattice import BITS, DELTA, MASK
 from . import Violation
 
 _WINDOW_MARGINS = (2, 6)
+_MASK = MASK
+_YSHIFT = BITS
 _ZSHIFT = 2 * BITS
+_PAD = 8  # empty cells around the occupied box (more than the widest window margin)
+_STAMPS = 1 << 30  # marks are stamps; the arrays are cleared when the stamp reaches this
 
 
 class ConnectivityMonitor:
     """Incremental exact face-connectivity check over a live occupancy mapping."""
 
-    __slots__ = ("occ", "n", "connected", "violations", "checks", "full_checks")
+    __slots__ = (
+        "occ", "n", "connected", "violations", "checks", "full_checks", "_grid", "_zone",
+        "_tag", "_own", "_val", "_seen", "_gx", "_gy", "_nx", "_ny", "_nz", "_stamp",
+    )  # fmt: skip
 
     def __init__(self, occ: Mapping[int, int], n: int) -> None:
         self.occ = occ
         self.n = n
-        self.connected = len(_components(occ)) <= 1
         self.violations: list[Violation] = []
         self.checks = 0
         self.full_checks = 0
+        self._stamp = 0
+        self._fit(())
+        self.connected = len(_components(occ)) <= 1
+
+    def __reduce__(self):
+        # (The arrays are rebuilt from ``occ``, which goes as it is: shared with the world.)
+        return (
+            _restore,
+            (self.occ, self.n, self.connected, self.violations, self.checks, self.full_checks),
+        )
 
     def initial_check(self, step: int = 0) -> list[Violation]:
         """The violations of the configuration the monitor was built on."""
@@ -63,46 +80,194 @@ class ConnectivityMonitor:
             return self._full(step)
         occ = self.occ
         zone = changed if isinstance(changed, set | frozenset) else set(changed)
+        # The monitor's own copy of the occupancy, over its own box: the changed cells
+        # as the live mapping holds them now.
+        grid = self._grid
+        refit = False
+        occupied = 0
+        for c in zone:
+            here = c in occ
+            occupied += here
+            if not refit:
+                i = self._index(c)
+                if i < 0:
+                    refit = True
+                else:
+                    grid[i] = here
+        if refit:
+            self._fit(zone)
         if not zone or not occ:
             return []
-        if sum(1 for c in zone if c in occ) == len(occ):
+        if occupied == len(occ):
             return self._full(step)
-        for cluster in _clusters(zone):
-            border = [c for c in cluster if c in occ]
-            anchor = -1
-            for cell in cluster:
-                for d in DELTA:
-                    c = cell + d
-                    if c in occ and c not in cluster:
-                        border.append(c)
-                        anchor = c
-            if not border:
-                continue  # cells emptied with nothing around them: nothing to connect
-            if anchor < 0:
-                return self._full(step)  # the cluster's modules touch no unchanged module
-            targets = set(border)
-            if not (_joined_nearby(occ, targets) or self._window_reaches(cluster, anchor, targets)):
-                return self._full(step)
+        # Stamps for this check: one for the changed cells, and for each cluster one
+        # for its cells, one for its union-find and two for its window searches.
+        self._reserve(1 + 4 * len(zone))
+        self._stamp += 1
+        stamp = self._stamp
+        mark = self._zone
+        for c in zone:
+            mark[self._index(c)] = stamp
+        for c in zone:
+            i = self._index(c)
+            if mark[i] == stamp:
+                self._stamp += 1
+                if not self._cluster_holds(i, stamp, self._stamp):
+                    return self._full(step)
         return []
 
-    def _window_reaches(self, cluster: set[int], anchor: int, targets: set[int]) -> bool:
-        """Whether a search from ``anchor`` near ``cluster`` reaches every target."""
-        xs, ys, zs = zip(*(unpack(c) for c in cluster), strict=True)
+    def _cluster_holds(self, start: int, zone: int, cluster: int) -> bool:
+        """Whether the changed cells face-connected to ``start`` (marked ``zone``) keep
+        the modules in and around them in one component (marked ``cluster`` on the way)."""
+        grid, mark, tag = self._grid, self._zone, self._tag
+        strides = self._strides()
+        mark[start] = cluster
+        cells = [start]
+        k = 0
+        while k < len(cells):
+            u = cells[k]
+            k += 1
+            for f in range(6):
+                v = u + strides[f]
+                if mark[v] == zone:
+                    mark[v] = cluster
+                    cells.append(v)
+        targets = []
+        for k in range(len(cells)):
+            u = cells[k]
+            if grid[u]:
+                tag[u] = cluster
+                targets.append(u)
+        anchor = -1
+        for k in range(len(cells)):
+            u = cells[k]
+            for f in range(6):
+                v = u + strides[f]
+                if grid[v] and mark[v] != cluster:
+                    anchor = v
+                    if tag[v] != cluster:
+                        tag[v] = cluster
+                        targets.append(v)
+        if not targets:
+            return True  # cells emptied with nothing around them: nothing to connect
+        if anchor < 0:
+            return False  # the cluster's modules touch no unchanged module
+        return self._joined_nearby(targets) or self._window_reaches(cells, anchor, targets)
+
+    def _joined_nearby(self, targets: list[int]) -> bool:
+        """Whether the targets are joined by paths through their own occupied neighbours.
+
+        A union-find over the targets: two targets are merged when they touch or share
+        an occupied neighbour.  Every merge is a real path, so ``True`` is certain; in a
+        dense robot it is also the usual answer, at a cost of six lookups per target.
+        """
+        groups = len(targets)
+        if groups == 1:
+            return True
+        grid, own, val = self._grid, self._own, self._val
+        strides = self._strides()
+        self._stamp += 1
+        stamp = self._stamp
+        parent = array("i", range(groups))
+        for i in range(groups):
+            t = targets[i]
+            own[t] = stamp
+            val[t] = i
+        for i in range(groups):
+            t = targets[i]
+            for f in range(6):
+                u = t + strides[f]
+                if not grid[u]:
+                    continue
+                if own[u] != stamp:
+                    own[u] = stamp
+                    val[u] = i
+                    continue
+                j = val[u]
+                if j == i:
+                    continue
+                a = i
+                while parent[a] != a:
+                    parent[a] = parent[parent[a]]
+                    a = parent[a]
+                while parent[j] != j:
+                    parent[j] = parent[parent[j]]
+                    j = parent[j]
+                if a != j:
+                    parent[j] = a
+                    groups -= 1
+                    if groups == 1:
+                        return True
+        return False
+
+    def _window_reaches(self, cells: list[int], anchor: int, targets: list[int]) -> bool:
+        """Whether a search from ``anchor`` near the cluster ``cells`` reaches every target
+        (the targets are tagged with the cluster's stamp)."""
+        nx, ny, nz = self._nx, self._ny, self._nz
+        nxy = nx * ny
+        x0 = y0 = z0 = 1 << 40
+        x1 = y1 = z1 = -1
+        for k in range(len(cells)):
+            u = cells[k]
+            x = u % nx
+            y = (u // nx) % ny
+            z = u // nxy
+            x0 = min(x0, x)
+            x1 = max(x1, x)
+            y0 = min(y0, y)
+            y1 = max(y1, y)
+            z0 = min(z0, z)
+            z1 = max(z1, z)
         for margin in _WINDOW_MARGINS:
-            box = (
-                min(xs) - margin + OFFSET,
-                max(xs) + margin + OFFSET,
-                min(ys) - margin + OFFSET,
-                max(ys) + margin + OFFSET,
-                max(min(zs) - margin, 0),
-                max(zs) + margin,
-            )
-            if _search(self.occ, anchor, targets, box):
+            # (Clipped to the box, which holds every module; z index 0 is below the ground.)
+            if self._search(
+                anchor,
+                len(targets),
+                max(x0 - margin, 0),
+                min(x1 + margin, nx - 1),
+                max(y0 - margin, 0),
+                min(y1 + margin, ny - 1),
+                max(z0 - margin, 1),
+                min(z1 + margin, nz - 1),
+            ):
                 return True
         return False
 
+    def _search(
+        self, start: int, wanted: int, x0: int, x1: int, y0: int, y1: int, z0: int, z1: int
+    ) -> bool:
+        """Breadth-first search over modules inside the window until all ``wanted``
+        targets (tagged like ``start``, one of them) are found."""
+        grid, tag, seen = self._grid, self._tag, self._seen
+        nx, ny = self._nx, self._ny
+        nxy = nx * ny
+        strides = self._strides()
+        target = tag[start]
+        self._stamp += 1
+        stamp = self._stamp
+        missing = wanted - 1
+        seen[start] = stamp
+        queue = [start]
+        k = 0
+        while k < len(queue) and missing:
+            u = queue[k]
+            k += 1
+            for f in range(6):
+                v = u + strides[f]
+                if grid[v] and seen[v] != stamp:
+                    x = v % nx
+                    y = (v // nx) % ny
+                    z = v // nxy
+                    if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1:
+                        seen[v] = stamp
+                        if tag[v] == target:
+                            missing -= 1
+                        queue.append(v)
+        return not missing
+
     def _full(self, step: int) -> list[Violation]:
         self.full_checks += 1
+        self._fit(())  # (its own copy again as the live mapping is)
         parts = _components(self.occ)
         self.connected = len(parts) <= 1
         if self.connected:
@@ -122,79 +287,79 @@ class ConnectivityMonitor:
         self.violations.extend(found)
         return found
 
+    # -- the monitor's own occupancy array ------------------------------------------------
+    def _index(self, c: int) -> int:
+        """The array entry of packed cell ``c``, or -1 unless it and its six
+        neighbours lie in the box."""
+        x = (c & _MASK) - self._gx
+        y = ((c >> _YSHIFT) & _MASK) - self._gy
+        z = (c >> _ZSHIFT) + 1  # (index 0: the layer below the ground, always empty)
+        if 0 < x < self._nx - 1 and 0 < y < self._ny - 1 and z < self._nz - 1:
+            return (z * self._ny + y) * self._nx + x
+        return -1
 
-def _joined_nearby(occ: Mapping[int, int], targets: set[int]) -> bool:
-    """Whether the targets are joined by paths through their own occupied neighbours.
+    def _fit(self, extra: Iterable[int]) -> None:
+        """A box around every module and the cells of ``extra``, with room around them,
+        and the arrays over it, filled from the live mapping."""
+        x0 = y0 = 1 << 40
+        x1 = y1 = z1 = -1
+        for group in (self.occ, extra):
+            for c in group:
+                x = c & _MASK
+                y = (c >> _YSHIFT) & _MASK
+                z = c >> _ZSHIFT
+                x0 = min(x0, x)
+                x1 = max(x1, x)
+                y0 = min(y0, y)
+                y1 = max(y1, y)
+                z1 = max(z1, z)
+        if x1 < 0:  # no cells at all
+            self._gx = self._gy = 0
+            self._nx = self._ny = self._nz = 0
+            cells_in_box = 0
+        else:
+            mx = _PAD + (x1 - x0) // 4
+            my = _PAD + (y1 - y0) // 4
+            self._gx = x0 - mx
+            self._gy = y0 - my
+            self._nx = x1 - x0 + 1 + 2 * mx
+            self._ny = y1 - y0 + 1 + 2 * my
+            self._nz = z1 + 2 + _PAD + z1 // 4
+            cells_in_box = self._nx * self._ny * self._nz
+        self._grid = bytearray(cells_in_box)
+        self._zone = array("i", bytes(4 * cells_in_box))
+        self._tag = array("i", bytes(4 * cells_in_box))
+        self._own = array("i", bytes(4 * cells_in_box))
+        self._val = array("i", bytes(4 * cells_in_box))
+        self._seen = array("i", bytes(4 * cells_in_box))
+        self._stamp = 0
+        grid = self._grid
+        for c in self.occ:
+            grid[self._index(c)] = 1
 
-    A union-find over the targets: two targets are merged when they touch or share
-    an occupied neighbour.  Every merge is a real path, so ``True`` is certain; in a
-    dense robot it is also the usual answer, at a cost of six lookups per target.
-    """
-    index = {t: i for i, t in enumerate(targets)}
-    parent = list(range(len(index)))
-    groups = len(parent)
-    if groups == 1:
-        return True
-    owner = dict(index)
-    for t, i in index.items():
-        for d in DELTA:
-            u = t + d
-            if u not in occ:
-                continue
-            j = owner.setdefault(u, i)
-            if j == i:
-                continue
-            a = i
-            while parent[a] != a:
-                parent[a] = parent[parent[a]]
-                a = parent[a]
-            while parent[j] != j:
-                parent[j] = parent[parent[j]]
-                j = parent[j]
-            if a != j:
-                parent[j] = a
-                groups -= 1
-                if groups == 1:
-                    return True
-    return False
+    def _strides(self) -> array:
+        """The steps between the array entries of face neighbours, face by face."""
+        nx = self._nx
+        nxy = nx * self._ny
+        return array("q", (1, -1, nx, -nx, nxy, -nxy))
 
-
-def _search(
-    occ: Mapping[int, int], start: int, targets: set[int], box: tuple[int, int, int, int, int, int]
-) -> bool:
-    """Breadth-first search over modules inside the box until all targets are found.
-
-    ``box`` holds the raw (offset) packed coordinates ``lo_x, hi_x, lo_y, hi_y, lo_z, hi_z``.
-    """
-    lo_x, hi_x, lo_y, hi_y, lo_z, hi_z = box
-    missing = set(targets)
-    missing.discard(start)
-    seen = {start}
-    queue = deque((start,))
-    while queue and missing:
-        u = queue.popleft()
-        for d in DELTA:
-            v = u + d
-            if v in occ and v not in seen:
-                x = v & MASK
-                y = (v >> BITS) & MASK
-                z = v >> _ZSHIFT
-                if lo_x <= x <= hi_x and lo_y <= y <= hi_y and lo_z <= z <= hi_z:
-                    seen.add(v)
-                    missing.discard(v)
-                    queue.append(v)
-    return not missing
+    def _reserve(self, k: int) -> None:
+        """Make room for ``k`` fresh stamps (the marks are cleared if need be)."""
+        if self._stamp + k >= _STAMPS:
+            n = len(self._grid)
+            for a in (self._zone, self._tag, self._own, self._val, self._seen):
+                a[:] = array("i", bytes(4 * n))
+            self._stamp = 0
 
 
-def _clusters(cells: set[int]) -> list[set[int]]:
-    """The face-connected clusters of a set of cells, in a deterministic order."""
-    left = set(cells)
-    out = []
-    for start in sorted(cells):
-        if start in left:
-            left.discard(start)
-            out.append(_flood(start, left))
-    return out
+def _restore(occ, n, connected, violations, checks, full_checks) -> ConnectivityMonitor:
+    """A pickled monitor back (see ``ConnectivityMonitor.__reduce__``)."""
+    monitor = ConnectivityMonitor(occ, n)
+    monitor.connected = connected
+    monitor.violations = violations
+    monitor.checks = checks
+    monitor.full_checks = full_checks
+    return monitor
 
 
 def _components(occ: Mapping[int, int]) -> list[set[int]]:
