@@ -147,6 +147,19 @@ def cube(
 
 
 @app.command()
+def monitors(
+    size: int = typer.Option(40, "--size", min=4, help="Side of the cube (even)."),
+    monitor_every: int = typer.Option(10, "--monitor-every", min=1, help="Check every K steps."),
+    max_steps: int = typer.Option(200, "--max-steps", min=1),
+    seed: int = typer.Option(1, "--seed", help="Seed of every random stream."),
+    as_json: bool = JSON,
+) -> None:
+    """A serial cube run with the time of each invariant check (in this process)."""
+    result = bench.monitors_bench(size, monitor_every=monitor_every, max_steps=max_steps, seed=seed)
+    _emit(result, as_json, f"monitors: side {size}")
+
+
+@app.command()
 def zenoh(
     messages: int = typer.Option(
         1_000_000, "--messages", min=1000, help="Messages per batch size."

@@ -121,6 +121,17 @@ def test_the_cube_bench_reports_the_locomotion_figures() -> None:
         assert key in result
 
 
+def test_the_monitors_bench_times_each_check_of_a_run() -> None:
+    """``bench monitors``: every check of the run is timed, one entry per invariant."""
+    result = bench.monitors_bench(6, monitor_every=2, max_steps=20)
+    assert result["steps"] == 20
+    assert result["checks"] == 1 + 10  # the initial check, then every second step
+    assert result["changed_cells_checked"] > 0
+    assert result["violations"] == 0
+    assert set(result["check_seconds"]) == {"conservation", "connectivity", "stability"}
+    assert 0 < result["check_share"] < 1
+
+
 def test_the_bench_command_prints_one_json_object_as_its_last_line() -> None:
     """``bench flood --json`` ends with a JSON object carrying the flood's figures."""
     result = CliRunner().invoke(app, ["flood", "--size", "3", "--json"])

@@ -547,6 +547,70 @@ def cube_bench(
     }
 
 
+# -- where a run's checks spend their time ---------------------------------------------------
+class _TimedMonitor(InvariantMonitor):
+    """The in-process monitor, with the time of each of its three checks summed."""
+
+    __slots__ = ("seconds", "cells")
+
+    def __init__(self, occ, n: int) -> None:
+        super().__init__(occ, n)
+        self.seconds = dict.fromkeys(("conservation", "connectivity", "stability"), 0.0)
+        self.cells = 0  # changed cells checked, summed over the checks
+
+    def check(self, step: int, changed) -> list:
+        cells = changed if isinstance(changed, set | frozenset) else set(changed)
+        self.cells += len(cells)
+        found: list = []
+        for name in self.seconds:  # (in InvariantMonitor's order)
+            started = time.perf_counter()
+            found += getattr(self, name).check(step, cells)
+            self.seconds[name] += time.perf_counter() - started
+        self.violations.extend(found)
+        self.checks += 1
+        return found
+
+
+class _TimedSimulation(Simulation):
+    def _new_monitor(self) -> _TimedMonitor:
+        return _TimedMonitor(self.world.occ, self.world.n)
+
+
+def monitors_bench(
+    size: int, *, monitor_every: int = 10, max_steps: int = 200, seed: int = 1
+) -> dict[str, Any]:
+    """A serial cube run (the monitors in this process), with the seconds each invariant
+    check took: the share of the run the checks cost."""
+    sim = _TimedSimulation(
+        cube(size),
+        seed=seed,
+        goal=size - 1,
+        max_steps=max_steps,
+        monitor_every=monitor_every,
+    )
+    started = time.perf_counter()
+    outcome = asyncio.run(sim.run())
+    wall = time.perf_counter() - started
+    monitor = sim.monitor
+    assert isinstance(monitor, _TimedMonitor)
+    checks = sum(monitor.seconds.values())
+    return {
+        "benchmark": "monitors",
+        "size": size,
+        "modules": sim.world.n,
+        "steps": outcome.metrics["steps"],
+        "monitor_every": monitor_every,
+        "checks": monitor.checks,
+        "changed_cells_checked": monitor.cells,
+        "violations": len(outcome.violations),
+        "wall_seconds": wall,
+        "check_seconds": {k: round(v, 3) for k, v in monitor.seconds.items()},
+        "check_share": checks / wall if wall > 0 else 0.0,
+        "compiled_runtime": compiled_runtime(),
+        "peak_rss_bytes": peak_rss_bytes(),
+    }
+
+
 __all__ = [
     "FloodRuntime",
     "authority_bench",
@@ -556,6 +620,7 @@ __all__ = [
     "flood_bench",
     "flood_messages_without_correction",
     "idle_actor_bytes",
+    "monitors_bench",
     "ring",
     "run_flood",
     "runtime_bench",

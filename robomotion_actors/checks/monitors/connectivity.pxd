@@ -47,3 +47,7 @@ cdef class ConnectivityMonitor:
     cpdef _fit(self, extra)
     cdef object _strides(self)
     cdef _reserve(self, long long k)
+
+
+@cython.locals(part=set, stack=list, u=cython.longlong, v=cython.longlong, d=cython.longlong)
+cpdef set _flood(long long start, set left)
