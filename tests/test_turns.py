@@ -254,7 +254,7 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"world": {"size": 4}, "control": [{"request": "turn-left", "at": 3}]}, "one tunnel"),
+        ({"world": {"size": 6}, "control": [{"request": "turn-left", "at": 3}]}, "one tunnel"),
         (
             {
                 "world": {"shape": "box", "sides": [8, 2, 6]},

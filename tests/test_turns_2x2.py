@@ -288,3 +288,24 @@ def test_the_l_children_relay_the_prep_apart_from_the_commit():
     sctx.asked.clear()
     assert side.on_question(sctx, PY, o.JUNCTION, word) is None
     assert sctx.asked == [(NY, o.JUNCTION, word)]
+
+
+@pytest.mark.parametrize(
+    ("model", "drop", "kind", "leg"),
+    [("serial", 0.0, "turn-left", "+y"), ("asynchronous", 0.3, "turn-right", "-y")],
+)
+def test_a_cube_of_side_4_is_two_by_two_tunnels_and_turns(model, drop, kind, leg):
+    """``world.size = 4`` is a box 4 x 4 x 4: its turns are accepted and done (+x 2, then 6
+    along the new axis, the turn after 1 unit): both legs, no violation, no deadlock."""
+    s = Scenario.from_dict(
+        {
+            "world": {"size": 4},
+            "run": {"model": model, "seed": 2, "max_steps": 1500},
+            "faults": {"drop": drop},
+            "route": [{"direction": "+x", "length": 2}, {"direction": leg, "length": 6}],
+            "control": [{"request": kind, "at_distance": 1}],
+        }
+    )
+    m = asyncio.run(s.to_simulation().run()).metrics
+    assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1
+    assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]

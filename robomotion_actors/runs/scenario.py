@@ -490,6 +490,8 @@ class Scenario(_Table):
         if not turns:
             return self
         sides = self.world.sides if self.world.shape == "box" else None
+        if self.world.shape == "cube" and self.world.size == 4:
+            sides = [4, 4, 4]  # two by two tunnels
         if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2), (4, 4)):
             raise ValueError(
                 "control: turns are built for a robot one tunnel wide and one or two high, or "
