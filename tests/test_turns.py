@@ -257,10 +257,10 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ({"world": {"size": 6}, "control": [{"request": "turn-left", "at": 3}]}, "one tunnel"),
         (
             {
-                "world": {"shape": "box", "sides": [8, 2, 6]},
+                "world": {"shape": "box", "sides": [8, 2, 8]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "one or two high",
+            "one to three high",
         ),
         (
             {

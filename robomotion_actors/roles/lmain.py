@@ -24,8 +24,8 @@ The L-main owns its L-group's status and decisions:
   L-mains ahead and behind through the question-reply layer.  The next count is
   accepted only once both have answered (or nobody is there);
 * CHANGE-DIRECTION (paper, 3.6 and 7.3; built, left and right, for a robot one tunnel wide and
-  one or two high, or two wide and one or two high: boxes ``a x 2 x 2``, ``a x 2 x 4``,
-  ``a x 4 x 2``, ``a x 4 x 4``): a
+  one to three high, or two wide and one or two high: boxes ``a x 2 x 2``, ``a x 2 x 4``,
+  ``a x 2 x 6``, ``a x 4 x 2``, ``a x 4 x 4``): a
   frontend keeps the turn pending, hands it on in INIT-LMAIN, and takes it at the next front
   hand-over; the count of turns acted on is inherited by every L-main made after them.  After a
   turn, a REVERSE-DIRECTION or a second turn from the controller is acted on first by a backend

@@ -54,6 +54,9 @@ ahead of the decision.  Each level then forms its own junction; the junction's L
 tunnels above and below (``VERTICAL``) in the new frame, so assembly and disassembly of the new
 section wait for the level below and above as in a straight tunnel.
 
+Three stacked (box ``a x 2 x 6``): the middle level, asked J_LEVEL, asks the level above the
+same before it answers, holding meanwhile: the levels commit from the top down, the decider last.
+
 Two tunnels side by side (box ``a x 4 x 2``): the outer one (no tunnel toward the new direction)
 decides.  Its alt-frontend ``Y`` with the turn pending asks the inner tunnel's L-main at its slice
 (J_SIDE, relayed by the L-child-2 between them) to turn 2 slices on; the countdown goes on along
@@ -80,8 +83,8 @@ is gone; it passes the reversal on to the L-mains ahead.  A second turn likewise
 only a backend acts on the controller's CHANGE-DIRECTION and passes it on ahead to the front
 (:func:`relay_turn`, :func:`turn_question`), which decides with its own frame's ``side``.
 
-Not built yet (see docs/turns.md): more than two tunnels stacked or side by side, a turn after a
-reversal, any request after a turn of side-by-side tunnels.
+Not built yet (see docs/turns.md): more than three tunnels stacked or two side by side, a turn
+after a reversal, any request after a turn of three stacked or of side-by-side tunnels.
 """
 
 from __future__ import annotations
@@ -472,11 +475,11 @@ def ask_level(m: LMain, ctx) -> bool:
     side = ask_side(m, ctx)  # side-by-side tunnels: the outer one tells the inner one
     if side is not None:
         return side
-    if m.flags & o.HAS_ABOVE:
+    if m.flags & o.HAS_ABOVE and not m.flags & o.HAS_BELOW:
         if not ctx.asking(m.up, o.JUNCTION):
             ctx.ask(m.up, o.JUNCTION, (J_LEVEL, *m.pending, m.rev))
         return True
-    if m.flags & o.HAS_BELOW:
+    if m.flags & o.HAS_BELOW:  # (a middle level too: it is told, and tells the one above)
         # A level above expecting the turn: it does not take the front from the L-group behind
         # before the bottom has told it to turn here, or has itself passed this slice.
         down = OPPOSITE[m.up]
@@ -535,6 +538,18 @@ def level_question(m: LMain, ctx, body: tuple):
         and not ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)
     ):
         m.pending = (count, turn)
+        if m.flags & o.HAS_ABOVE and not m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+            # A middle level of three or more stacked: the level above first (J_LEVEL, which
+            # commits it on yes).  This one holds meanwhile (the word below), so it agrees once
+            # that one has: the levels commit from the top down, the decider last.
+            state = _side_state(m, _SQ)
+            if state == 0 or (state == 1 and not ctx.asking(m.up, o.JUNCTION)):
+                ctx.ask(m.up, o.JUNCTION, (J_LEVEL, count, turn, rev))
+                _set_bits(m, _SQ, 1)
+                ctx.stay_awake()
+                return None
+            if state != 2:
+                return None if state == 1 else (0,)
         m.phase = T_AGREED
         ctx.stay_awake()
         return (1,)

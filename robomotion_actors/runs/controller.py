@@ -130,13 +130,13 @@ class Controller:
         """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
-        column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 2
+        column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 3
         row = len({t[1] for t in self.tunnels}) == 1 and len(self.tunnels) == 2
         square = len({t[0] for t in self.tunnels}) == 2 == len({t[1] for t in self.tunnels})
         square = square and len(self.tunnels) == 4
         if kind != REVERSE and not (column or row or square):
             raise ControlError(
-                f"{kind}: turns are built for a robot one tunnel wide and one or two high, or "
+                f"{kind}: turns are built for a robot one tunnel wide and one to three high, or "
                 "two tunnels wide and one or two high, only (this one has "
                 f"{len(self.tunnels)} tunnels)"
             )
@@ -145,9 +145,10 @@ class Controller:
                 f"{kind}: a turn is built only before any reversal of a run so far (turns "
                 "first, then reversals)"
             )
-        if self.turns and not column:
+        if self.turns and not (column and len(self.tunnels) <= 2):
             raise ControlError(
                 f"{kind}: a request after a turn is built for a robot one tunnel wide only "
+                "and one or two high "
                 f"(this one has {len(self.tunnels)} tunnels)"
             )
 

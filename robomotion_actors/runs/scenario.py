@@ -492,11 +492,11 @@ class Scenario(_Table):
         sides = self.world.sides if self.world.shape == "box" else None
         if self.world.shape == "cube" and self.world.size == 4:
             sides = [4, 4, 4]  # two by two tunnels
-        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2), (4, 4)):
+        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (2, 6), (4, 2), (4, 4)):
             raise ValueError(
-                "control: turns are built for a robot one tunnel wide and one or two high, or "
+                "control: turns are built for a robot one tunnel wide and one to three high, or "
                 'two tunnels wide and one or two high, only (shape = "box", sides = [a, 2, 2], '
-                "[a, 2, 4], [a, 4, 2] or [a, 4, 4])"
+                "[a, 2, 4], [a, 2, 6], [a, 4, 2] or [a, 4, 4])"
             )
         # (In the order the simulation makes them: by step, then by distance.)
         order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
@@ -507,10 +507,10 @@ class Scenario(_Table):
                 "control: a turn is built only before any reversal of a run so far (turns "
                 "first, then reversals)"
             )
-        if len(order) > 1 and sides[1] != 2:
+        if len(order) > 1 and (sides[1] != 2 or sides[2] > 4):
             raise ValueError(
                 "control: a request after a turn is built for a robot one tunnel wide only "
-                "(sides = [a, 2, 2] or [a, 2, 4])"
+                "and one or two high (sides = [a, 2, 2] or [a, 2, 4])"
             )
         return self
 
