@@ -142,25 +142,30 @@ class Controller:
         """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
-        column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 2
+        column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 3
         row = len({t[1] for t in self.tunnels}) == 1 and len(self.tunnels) == 2
         square = len({t[0] for t in self.tunnels}) == 2 == len({t[1] for t in self.tunnels})
         square = square and len(self.tunnels) == 4
         if kind != REVERSE and not (column or row or square):
             raise ControlError(
-                f"{kind}: turns are built for a robot one tunnel wide and one or two high, or "
+                f"{kind}: turns are built for a robot one tunnel wide and one to three high, or "
                 "two tunnels wide and one or two high, only (this one has "
                 f"{len(self.tunnels)} tunnels)"
             )
-        if self.turns and not (column or row):
+        # (Requests after a turn, and a turn after a reversal: one tunnel wide and one or two
+        # high, or two wide and one high.)
+        steered = (column and len(self.tunnels) <= 2) or row
+        if self.turns and not steered:
             raise ControlError(
-                f"{kind}: a request after a turn is built for a robot one tunnel wide, or two "
-                f"tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
+                f"{kind}: a request after a turn is built for a robot one tunnel wide and one or "
+                "two high, or two tunnels wide and one high, only (this one has "
+                f"{len(self.tunnels)} tunnels)"
             )
-        if kind != REVERSE and self.reversals and not (column or row):
+        if kind != REVERSE and self.reversals and not steered:
             raise ControlError(
-                f"{kind}: a turn after a reversal is built for a robot one tunnel wide, or two "
-                f"tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
+                f"{kind}: a turn after a reversal is built for a robot one tunnel wide and one or "
+                "two high, or two tunnels wide and one high, only (this one has "
+                f"{len(self.tunnels)} tunnels)"
             )
 
     def request(self, kind: str, t: int | None = None) -> Sent:

@@ -490,16 +490,19 @@ class Scenario(_Table):
         if not turns:
             return self
         sides = self.world.sides if self.world.shape == "box" else None
-        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2), (4, 4)):
+        if self.world.shape == "cube" and self.world.size == 4:
+            sides = [4, 4, 4]  # two by two tunnels
+        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (2, 6), (4, 2), (4, 4)):
             raise ValueError(
-                "control: turns are built for a robot one tunnel wide and one or two high, or "
+                "control: turns are built for a robot one tunnel wide and one to three high, or "
                 'two tunnels wide and one or two high, only (shape = "box", sides = [a, 2, 2], '
-                "[a, 2, 4], [a, 4, 2] or [a, 4, 4])"
+                "[a, 2, 4], [a, 2, 6], [a, 4, 2] or [a, 4, 4])"
             )
         if len(self.control) > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
             raise ValueError(
-                "control: a request after a turn is built for a robot one tunnel wide, or two "
-                "tunnels wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
+                "control: a request after a turn, or a turn after a reversal, is built for a "
+                "robot one tunnel wide and one or two high, or two tunnels wide and one high, "
+                "only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
             )
         return self
 
