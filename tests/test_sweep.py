@@ -463,3 +463,32 @@ def test_resume_keeps_swept_values_of_the_earlier_grid_as_numbers(tmp_path: Path
     assert report["kept"] == 2
     assert [s["faults.drop"] for s in report["summary"]] == [0.0, 0.1, 0.2]
     assert image.imread(tmp_path / "param-faults.drop.png").shape[1] > 1000
+
+
+def test_a_stopped_worker_ends_its_run_and_its_monitor_process_cleanly() -> None:
+    """A sweep's worker is not daemonic (a large run starts a monitor process of its own), and
+    stopping it (an interrupted sweep) ends its run through the run's own clean-up: it exits
+    with 128 + SIGTERM, not killed, and leaves no process of its own behind."""
+    from robomotion_actors.runs import sweep as sweep_module
+    from robomotion_actors.runs.scenario import Scenario
+
+    scenario = Scenario.from_dict(
+        {"world": {"size": 30}, "run": {"monitor_every": 10, "max_steps": 400}}
+    )
+    spawn = multiprocessing.get_context("spawn")
+    conn, worker = sweep_module._start(spawn, scenario)
+    try:
+        assert worker.daemon is False
+        deadline = time.monotonic() + 120
+        monitors: list[int] = []
+        while time.monotonic() < deadline and not monitors:  # its run has started its checks
+            monitors = [c for c in _children(worker.pid) if "spawn_main" in _cmdline(c)]
+            time.sleep(0.05)
+        assert monitors, "a run of 27,000 modules checks in a process of its own"
+    finally:
+        sweep_module._stop(conn, worker)
+    assert worker.exitcode == 128 + signal.SIGTERM
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and Path(f"/proc/{monitors[0]}").exists():
+        time.sleep(0.05)
+    assert not Path(f"/proc/{monitors[0]}").exists() or "spawn_main" not in _cmdline(monitors[0])

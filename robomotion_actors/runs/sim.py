@@ -340,7 +340,7 @@ class Simulation:
         """The invariant checks of a fresh run: in a process of their own if asked, or
         (by default) for a large robot on a machine with a second core.  Not for a
         run that writes checkpoints (they keep the monitors' state), nor inside a
-        daemonic worker (a sweep's), which may start no process."""
+        daemonic worker (a soak's), which may start no process."""
         world = self.world
         wanted = self.monitor_process
         if wanted is None:

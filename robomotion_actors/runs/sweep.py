@@ -441,16 +441,27 @@ def _start(spawn: Any, scenario: Scenario) -> tuple[Any, Any]:
     """Start a worker for one run; return the end of the pipe its result comes on, and
     the worker process."""
     receive, send = spawn.Pipe(duplex=False)
-    worker = spawn.Process(target=_worker, args=(scenario, send), daemon=True)
+    # Not daemonic: a large run checks its invariants in a process of its own
+    # (checks/monitors/process.py), which a daemonic process may not start; every path
+    # stops the worker all the same (``_stop``).
+    worker = spawn.Process(target=_worker, args=(scenario, send), daemon=False)
     # The worker ignores Ctrl-C from its first instruction on (it is the sweep's to
-    # handle): a spawned interpreter keeps SIGINT ignored if it starts so.
+    # handle): a spawned interpreter keeps SIGINT ignored if it starts so.  Both signals
+    # are blocked meanwhile: one that comes while the worker is being started waits
+    # until it is (an interrupt in the middle of the start left the worker's interpreter
+    # reading half its instructions: a traceback; an ignored SIGINT was lost), and the
+    # worker, which starts with them blocked, unblocks them once it handles them.
     main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    signals = {signal.SIGINT, signal.SIGTERM}
+    if main:
+        signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         worker.start()
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
     send.close()
     return receive, worker
 
@@ -471,14 +482,28 @@ def _finish(conn: Any, worker: Any) -> dict[str, Any]:
 
 
 def _stop(conn: Any, worker: Any) -> None:
+    """Stop a worker: SIGTERM (its run ends there, its monitor process stopped), and if it
+    has not ended within ``_STOP_WAIT`` seconds, SIGKILL."""
     worker.terminate()
-    worker.join()
+    worker.join(_STOP_WAIT)
+    if worker.exitcode is None:
+        worker.kill()
+        worker.join()
     conn.close()
+
+
+_STOP_WAIT = 10.0
+
+
+def _terminated(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)  # the run's ``finally`` stops what it started
 
 
 def _worker(scenario: Scenario, send: Any) -> None:
     """The body of a worker process: run, send back the metrics or the error."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the sweep to handle
+    signal.signal(signal.SIGTERM, _terminated)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         send.send(("ok", asyncio.run(scenario.to_simulation().run()).metrics))
     except Exception as e:
