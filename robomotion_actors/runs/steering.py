@@ -248,6 +248,8 @@ def route_plan(family: str, t: str) -> tuple[list, list, bool]:
     """The legs, the requests (kind, at distance) and whether the route ends with a reversal."""
     a = _turned("+x", t)
     b = _opposite(a)
+    if family == "l":  # one turn: the L-shaped route of the turn tests
+        return [("+x", 3), (a, 8)], [(t, 2)], False
     if family == "reverse-after-turn":
         return [("+x", 3), (a, 4), (b, 4)], [(t, 2), ("reverse", 7)], True
     if family in ("u", "s"):  # a second turn the same way (a U) or the other way (an S)
@@ -266,7 +268,7 @@ def route_plan(family: str, t: str) -> tuple[list, list, bool]:
     raise ValueError(f"unknown route family {family!r}; choose from {', '.join(ROUTES)}")
 
 
-ROUTES = ("reverse-after-turn", "u", "s", "turn-after-reversal", "turn-reverse-turn")
+ROUTES = ("l", "reverse-after-turn", "u", "s", "turn-after-reversal", "turn-reverse-turn")
 
 
 def route_run(
