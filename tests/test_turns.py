@@ -420,8 +420,8 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     """Live (robomotion control): a second turn or a reversal after a turn of two tunnels side by
     side is queued (tests/test_steer_after_wide_turn.py runs them), and a turn after that
     reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two turns
-    (tests/test_turns_2x2.py) but is refused, in one line, a turn after a reversal and any
-    request after a turn."""
+    (tests/test_turns_2x2.py), after a reversal too, and reverses after a turn
+    (tests/test_steer_after_2x2_turn.py), but is refused, in one line, a second turn."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -435,13 +435,11 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
         "turn-right",
     ]
     square = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
-    square.request("reverse")
-    with pytest.raises(ControlError, match="a turn after a reversal is built"):
-        square.request("turn-left")
-    square = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
-    square.request("turn-left")
-    for kind in ("reverse", "turn-right"):
-        with pytest.raises(ControlError, match="a request after a turn is built"):
+    for kind in ("reverse", "turn-left", "reverse"):
+        square.request(kind)
+    assert [r["request"] for r in square.records()] == ["reverse", "turn-left", "reverse"]
+    for kind in ("turn-right", "turn-left"):
+        with pytest.raises(ControlError, match="a second turn is built"):
             square.request(kind)
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")

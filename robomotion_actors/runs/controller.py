@@ -152,15 +152,10 @@ class Controller:
                 "two tunnels wide and one or two high, only (this one has "
                 f"{len(self.tunnels)} tunnels)"
             )
-        if self.turns and not (column or row):
+        if kind != REVERSE and self.turns and not (column or row):
             raise ControlError(
-                f"{kind}: a request after a turn is built for a robot one tunnel wide, or two "
-                f"tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
-            )
-        if kind != REVERSE and self.reversals and not (column or row):
-            raise ControlError(
-                f"{kind}: a turn after a reversal is built for a robot one tunnel wide, or two "
-                f"tunnels wide and one high, only (this one has {len(self.tunnels)} tunnels)"
+                f"{kind}: a second turn is built for a robot one tunnel wide, or two tunnels "
+                f"wide and one high, only (this one has {len(self.tunnels)} tunnels)"
             )
 
     def request(self, kind: str, t: int | None = None) -> Sent:

@@ -496,10 +496,10 @@ class Scenario(_Table):
                 'two tunnels wide and one or two high, only (shape = "box", sides = [a, 2, 2], '
                 "[a, 2, 4], [a, 4, 2] or [a, 4, 4])"
             )
-        if len(self.control) > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
+        if turns > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
             raise ValueError(
-                "control: a request after a turn is built for a robot one tunnel wide, or two "
-                "tunnels wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
+                "control: a second turn is built for a robot one tunnel wide, or two tunnels "
+                "wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
             )
         return self
 
