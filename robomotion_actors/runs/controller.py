@@ -152,19 +152,21 @@ class Controller:
                 "two tunnels wide and one or two high, only (this one has "
                 f"{len(self.tunnels)} tunnels)"
             )
-        # (Requests after a turn, and a turn after a reversal: one tunnel wide and one or two
-        # high, or two wide and one high.)
+        # After a turn: any request for one tunnel wide and one or two high, or two wide and
+        # one high; a reversal only for two by two; none for three stacked.  A turn after a
+        # reversal: the same robots, and two by two.
         steered = (column and len(self.tunnels) <= 2) or row
-        if self.turns and not steered:
+        if self.turns and not steered and not (square and kind == REVERSE):
+            what = "a second turn" if square else "a request after a turn"
             raise ControlError(
-                f"{kind}: a request after a turn is built for a robot one tunnel wide and one or "
-                "two high, or two tunnels wide and one high, only (this one has "
+                f"{kind}: {what} is built for a robot one tunnel wide and one or two high, or "
+                "two tunnels wide and one high, only (this one has "
                 f"{len(self.tunnels)} tunnels)"
             )
-        if kind != REVERSE and self.reversals and not steered:
+        if kind != REVERSE and self.reversals and not (steered or square):
             raise ControlError(
                 f"{kind}: a turn after a reversal is built for a robot one tunnel wide and one or "
-                "two high, or two tunnels wide and one high, only (this one has "
+                "two high, or two tunnels wide and one or two high, only (this one has "
                 f"{len(self.tunnels)} tunnels)"
             )
 

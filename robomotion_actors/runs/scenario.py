@@ -498,11 +498,17 @@ class Scenario(_Table):
                 'two tunnels wide and one or two high, only (shape = "box", sides = [a, 2, 2], '
                 "[a, 2, 4], [a, 2, 6], [a, 4, 2] or [a, 4, 4])"
             )
-        if len(self.control) > 1 and tuple(sides[1:]) not in ((2, 2), (2, 4), (4, 2)):
+        section = tuple(sides[1:])
+        if turns > 1 and section not in ((2, 2), (2, 4), (4, 2)):
             raise ValueError(
-                "control: a request after a turn, or a turn after a reversal, is built for a "
-                "robot one tunnel wide and one or two high, or two tunnels wide and one high, "
-                "only (sides = [a, 2, 2], [a, 2, 4] or [a, 4, 2])"
+                "control: a second turn is built for a robot one tunnel wide and one or two "
+                "high, or two tunnels wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or "
+                "[a, 4, 2])"
+            )
+        if len(self.control) > 1 and section == (2, 6):
+            raise ValueError(
+                "control: three stacked tunnels (sides = [a, 2, 6]) turn once, with no other "
+                "request (a request after the turn, or a turn after a reversal: not built)"
             )
         return self
 
