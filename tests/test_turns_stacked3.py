@@ -99,7 +99,7 @@ def test_three_stacked_tunnels_may_turn_and_more_are_refused():
     )
     for sides, control, message in (
         ([8, 2, 8], [("turn-left", 3)], "one to three high"),
-        ([8, 2, 6], [("turn-left", 3), ("reverse", 90)], "one or two high"),
+        ([8, 2, 6], [("turn-left", 3), ("reverse", 90)], "three stacked tunnels"),
     ):
         with pytest.raises(ValueError, match=message):
             Scenario.from_dict(
