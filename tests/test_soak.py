@@ -125,14 +125,15 @@ def test_drawing_controller_requests_shifts_no_other_parameter(
 
 
 def test_some_runs_turn_on_an_l_shaped_route() -> None:
-    """About TURN_SHARE of the runs turn: a box one tunnel wide, one or two high, or two
-    tunnels side by side, of the drawn length; left and right; after 1 to length / 2 units along +x, then 2 to length
-    along +y or -y; no reversal; the bound adds TURN_COST; the scenario is the route."""
+    """About TURN_SHARE of the runs turn: a box one tunnel wide and one to three high, or two
+    wide and one or two high, of the drawn length; left and right; after 1 to length / 2 units
+    along +x, then 2 to length along +y or -y; no reversal; the bound adds TURN_COST; the
+    scenario is the route."""
     cases = [draw_case(1, i) for i in range(400)]
     turning = [c for c in cases if c.turn]
     assert 0.08 * len(cases) < len(turning) < 0.25 * len(cases)
     assert {c.turn for c in turning} == {"left", "right"}
-    assert {c.sides[1:] for c in turning} == {(2, 2), (2, 4), (4, 2)}
+    assert {c.sides[1:] for c in turning} == {(2, 2), (2, 4), (2, 6), (4, 2), (4, 4)}
     for c in turning:
         a = c.sides[0]
         assert c.reversals == () and c.requests == ()
@@ -145,8 +146,8 @@ def test_some_runs_turn_on_an_l_shaped_route() -> None:
             ("+x", c.turn_at), (way, c.leg2)
         ]  # fmt: skip
         assert [(r.request, r.at_distance) for r in s.control] == [(f"turn-{c.turn}", c.turn_at)]
-    with pytest.raises(ValueError, match="turn: a box a x 2 x 2, a x 2 x 4 or a x 4 x 2"):
-        replace(turning[0], sides=(6, 4, 4))
+    with pytest.raises(ValueError, match="a x 2 x 6, a x 4 x 2 or a x 4 x 4 with no reversal"):
+        replace(turning[0], sides=(6, 4, 6))
 
 
 def test_drawing_turns_shifts_no_other_parameter(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -29,8 +29,9 @@ of the liveness phase, and the liveness bound counts the distance a reversed
 robot may have lost (``liveness_bound``).
 
 Some runs turn (``draw_turn``, a stream of its own, so the other runs keep every
-parameter): a box one tunnel wide and one or two high, or two tunnels side by side
-(``a x 2 x 2``, ``a x 2 x 4``, ``a x 4 x 2``, the shapes turns are built for) on an
+parameter): a box one tunnel wide and one to three high, or two tunnels wide and one or two
+high (``a x 2 x 2``, ``a x 2 x 4``, ``a x 2 x 6``, ``a x 4 x 2``, ``a x 4 x 4``, the shapes turns
+are built for) on an
 L-shaped route, ``d`` units along +x and then
 ``e`` along +y (a left turn) or -y (a right one), the CHANGE-DIRECTION requested
 when the robot has come ``d`` units, in whichever phase that falls; the liveness
@@ -67,7 +68,8 @@ STEPS_PER_UNIT_LIVENESS = 40  # a fault-free robot needs 10.6 to 23.3 steps a un
 SETTLE = 200  # steps for what the healed faults leave to settle
 REVERSAL_COST = 100  # steps a reversal may take to turn the robot round
 TURN_SHARE = 0.15  # of the runs turn
-TURN_SECTIONS = ((2, 2), (2, 4), (4, 2))  # one tunnel, two stacked, two side by side
+# One tunnel; two or three stacked; two side by side; two by two.
+TURN_SECTIONS = ((2, 2), (2, 4), (2, 6), (4, 2), (4, 4))
 TURN_COST = 300  # steps a turn may cost (fault-free: 50 to 90; README, "How long a turn takes")
 
 
@@ -121,8 +123,9 @@ class Case:
                 )
             if self.sides[1:] not in TURN_SECTIONS or self.reversals:
                 raise ValueError(
-                    "turn: a box a x 2 x 2, a x 2 x 4 or a x 4 x 2 with no reversal (what turns "
-                    f"are built for), got {self.sides} with reversals {self.reversals}"
+                    "turn: a box a x 2 x 2, a x 2 x 4, a x 2 x 6, a x 4 x 2 or a x 4 x 4 with no "
+                    f"reversal (what turns are built for), got {self.sides} with reversals "
+                    f"{self.reversals}"
                 )
 
     @property
@@ -306,8 +309,8 @@ def draw_case(soak_seed: int, index: int, max_side: int = MAX_SIDE) -> Case:
 
 def draw_turn(rng: Any, case: Case) -> dict[str, Any]:
     """A turning run in ``TURN_SHARE`` of the runs, drawn from ``rng``, a stream of its own
-    (``{}``: not this one): the case's length, one tunnel wide and one or two high, or two
-    tunnels side by side; a left
+    (``{}``: not this one): the case's length, one tunnel wide and one to three high, or two
+    tunnels wide and one or two high; a left
     or a right turn requested after 1 to ``length / 2`` units along +x, then 2 to ``length``
     units along +y or -y; no reversal; the controller's reach and loss as for reversals."""
     if rng.random() >= TURN_SHARE:
