@@ -1,7 +1,7 @@
 """``robomotion control``: send the external controller's requests live (SPEC 6, 10).
 
     robomotion control reverse [SCENARIO] --after 1.5 [--every 2.0 --times 2]
-    robomotion control turn left|right [SCENARIO] --after 1.0   (boxes a x 2 x 2|4, a x 4 x 2)
+    robomotion control turn left|right [SCENARIO] --after 1.0   (boxes a x 2 x 2|4|6, a x 4 x 2|4)
 
 In-process, the scenario is run in the wall-clock model and, beside it on the same asyncio
 loop, a task calls ``Controller.request`` after ``--after`` seconds of wall time (and again
