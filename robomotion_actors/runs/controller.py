@@ -75,6 +75,40 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
     return (y // 2, z // 2)
 
 
+def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
+    """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
+    stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
+    roles are built for: a turn of one tunnel wide and one to three high, or two wide and one
+    or two high; after a turn any request, and a turn after a reversal, for one wide and one
+    or two high or two wide and one high; two by two, a reversal after its turn and its turn
+    after a reversal, not a second turn; three stacked, one turn and nothing else.  The
+    scenario's check and the live controller's are both this one."""
+    if kind == REVERSE and not turns:
+        return None
+    one_wide, two_wide = lanes == 1, lanes == 2
+    square = two_wide and levels == 2
+    if kind != REVERSE and not ((one_wide and levels <= 3) or (two_wide and levels <= 2)):
+        return (
+            "turns are built for a robot one tunnel wide and one to three high, or two tunnels "
+            "wide and one or two high, only"
+        )
+    steered = (one_wide and levels <= 2) or (two_wide and levels == 1)
+    if steered:
+        return None
+    if levels == 3 and (turns or reversals):
+        return (
+            ("a request after a turn" if turns else "a turn after a reversal")
+            + " is built for a robot one tunnel wide and one or two high, or two tunnels wide "
+            "and one or two high, only (three stacked tunnels turn once, with no other request)"
+        )
+    if turns and square and kind != REVERSE:
+        return (
+            "a second turn is built for a robot one tunnel wide and one or two high, or two "
+            "tunnels wide and one high, only"
+        )
+    return None
+
+
 class TunnelOf:
     """``mid -> tunnel``: the tunnel a module is in now, read from the world's
     positions (a class, not a closure, so that a checkpoint can pickle it).
@@ -142,33 +176,11 @@ class Controller:
         """Refuse, with :class:`ControlError`, a request this controller cannot send."""
         if kind not in REQUESTS:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
-        column = len({t[0] for t in self.tunnels}) == 1 and len(self.tunnels) <= 3
-        row = len({t[1] for t in self.tunnels}) == 1 and len(self.tunnels) == 2
-        square = len({t[0] for t in self.tunnels}) == 2 == len({t[1] for t in self.tunnels})
-        square = square and len(self.tunnels) == 4
-        if kind != REVERSE and not (column or row or square):
-            raise ControlError(
-                f"{kind}: turns are built for a robot one tunnel wide and one to three high, or "
-                "two tunnels wide and one or two high, only (this one has "
-                f"{len(self.tunnels)} tunnels)"
-            )
-        # After a turn: any request for one tunnel wide and one or two high, or two wide and
-        # one high; a reversal only for two by two; none for three stacked.  A turn after a
-        # reversal: the same robots, and two by two.
-        steered = (column and len(self.tunnels) <= 2) or row
-        if self.turns and not steered and not (square and kind == REVERSE):
-            what = "a second turn" if square else "a request after a turn"
-            raise ControlError(
-                f"{kind}: {what} is built for a robot one tunnel wide and one or two high, or "
-                "two tunnels wide and one high, only (this one has "
-                f"{len(self.tunnels)} tunnels)"
-            )
-        if kind != REVERSE and self.reversals and not (steered or square):
-            raise ControlError(
-                f"{kind}: a turn after a reversal is built for a robot one tunnel wide and one or "
-                "two high, or two tunnels wide and one or two high, only (this one has "
-                f"{len(self.tunnels)} tunnels)"
-            )
+        lanes = len({t[0] for t in self.tunnels})
+        levels = len({t[1] for t in self.tunnels})
+        why = steering_refusal(lanes, levels, kind, self.turns, self.reversals)
+        if why is not None:
+            raise ControlError(f"{kind}: {why} (this one has {len(self.tunnels)} tunnels)")
 
     def request(self, kind: str, t: int | None = None) -> Sent:
         """Queue a request: ``"reverse"``, ``"turn-left"`` or ``"turn-right"`` (REVERSE-DIRECTION

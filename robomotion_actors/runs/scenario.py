@@ -75,6 +75,7 @@ from pydantic import (
 
 from ..transport import Faults
 from .builders import LAYOUTS, Layout
+from .controller import steering_refusal
 
 MODELS = ("serial", "synchronous", "asynchronous", "wallclock")
 ALGORITHMS = ("robomotion", "waterflow")  # Waterflow: the surface-flow baseline
@@ -485,31 +486,22 @@ class Scenario(_Table):
         return self
 
     @model_validator(mode="after")
-    def _turns_one_tunnel_wide(self) -> Scenario:
+    def _steering_is_built(self) -> Scenario:
         turns = sum(c.request != "reverse" for c in self.control)
         if not turns:
             return self
-        sides = self.world.sides if self.world.shape == "box" else None
-        if self.world.shape == "cube" and self.world.size == 4:
-            sides = [4, 4, 4]  # two by two tunnels
-        if sides is None or tuple(sides[1:]) not in ((2, 2), (2, 4), (2, 6), (4, 2), (4, 4)):
-            raise ValueError(
-                "control: turns are built for a robot one tunnel wide and one to three high, or "
-                'two tunnels wide and one or two high, only (shape = "box", sides = [a, 2, 2], '
-                "[a, 2, 4], [a, 2, 6], [a, 4, 2] or [a, 4, 4])"
-            )
-        section = tuple(sides[1:])
-        if turns > 1 and section not in ((2, 2), (2, 4), (4, 2)):
-            raise ValueError(
-                "control: a second turn is built for a robot one tunnel wide and one or two "
-                "high, or two tunnels wide and one high, only (sides = [a, 2, 2], [a, 2, 4] or "
-                "[a, 4, 2])"
-            )
-        if len(self.control) > 1 and section == (2, 6):
-            raise ValueError(
-                "control: three stacked tunnels (sides = [a, 2, 6]) turn once, with no other "
-                "request (a request after the turn, or a turn after a reversal: not built)"
-            )
+        if self.world.shape == "box":
+            lanes, levels = self.world.sides[1] // 2, self.world.sides[2] // 2
+        else:
+            lanes = levels = self.world.size // 2
+        # (In the order the simulation makes them: by step, then by distance.)
+        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+        done = {"reverse": 0, "turn": 0}
+        for c in order:
+            why = steering_refusal(lanes, levels, c.request, done["turn"], done["reverse"])
+            if why is not None:
+                raise ValueError(f"control: {why} (this robot: {lanes} x {levels} tunnels)")
+            done["reverse" if c.request == "reverse" else "turn"] += 1
         return self
 
     @model_validator(mode="after")
