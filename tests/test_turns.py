@@ -254,39 +254,39 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"world": {"size": 6}, "control": [{"request": "turn-left", "at": 3}]}, "one tunnel"),
+        ({"world": {"size": 10}, "control": [{"request": "turn-left", "at": 3}]}, "four tunnels"),
         (
             {
-                "world": {"shape": "box", "sides": [8, 2, 8]},
+                "world": {"shape": "box", "sides": [8, 2, 10]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "one to three high",
+            "four high",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 6, 2]},
+                "world": {"shape": "box", "sides": [8, 10, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "one tunnel wide",
+            "four tunnels wide",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 6]},
+                "world": {"shape": "box", "sides": [8, 4, 10]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "two tunnels wide and one or two high",
+            "four tunnels wide and four high",
         ),
     ],
     ids=[
         "cube",
-        "three-stacked",
-        "three-side-by-side",
+        "five-stacked",
+        "five-side-by-side",
         "two-by-two",
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot one tunnel wide and one or two high, or two wide and one high
-    (before or after reversals: tests/test_turn_after_reversal.py): anything else is a one-line
+    """Turns are built for a robot of up to four by four tunnels (what may come before or after
+    them: tests/test_turn_after_reversal.py and the others): anything else is a one-line
     ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
@@ -450,7 +450,7 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
         stacked.request("turn-left")
     for control in (["turn-left", "reverse"], ["reverse", "turn-right"]):
-        with pytest.raises(ValueError, match="three stacked tunnels"):
+        with pytest.raises(ValueError, match="three or more stacked"):
             Scenario.from_dict(
                 {
                     "world": {"shape": "box", "sides": [8, 2, 6]},

@@ -88,18 +88,19 @@ def test_three_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
         assert max(ends) - min(ends) <= 2, ys
 
 
-def test_three_stacked_tunnels_may_turn_and_more_are_refused():
-    """The scenario takes a turn of a box a x 2 x 6, not of a x 2 x 8, nor a request after a
-    turn of three stacked (not tried)."""
-    Scenario.from_dict(
-        {
-            "world": {"shape": "box", "sides": [8, 2, 6]},
-            "control": [{"request": "turn-left", "at": 3}],
-        }
-    )
+def test_three_or_more_stacked_tunnels_may_turn_and_nothing_after_it():
+    """The scenario takes a turn of a box a x 2 x 6 or a x 2 x 8 (tests/test_turns_grid.py),
+    not a request after a turn of three or more stacked (not tried)."""
+    for sides in ([8, 2, 6], [8, 2, 8]):
+        Scenario.from_dict(
+            {
+                "world": {"shape": "box", "sides": sides},
+                "control": [{"request": "turn-left", "at": 3}],
+            }
+        )
     for sides, control, message in (
-        ([8, 2, 8], [("turn-left", 3)], "one to three high"),
-        ([8, 2, 6], [("turn-left", 3), ("reverse", 90)], "three stacked tunnels"),
+        ([8, 2, 8], [("turn-left", 3), ("reverse", 90)], "three or more stacked"),
+        ([8, 2, 6], [("turn-left", 3), ("reverse", 90)], "three or more stacked"),
     ):
         with pytest.raises(ValueError, match=message):
             Scenario.from_dict(

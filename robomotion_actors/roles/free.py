@@ -112,7 +112,7 @@ class Free(Role):
         if kind == o.JUNCTION:
             # A turn junction asks (roles/turn.py): held by no L-group; its order; and, along
             # the face given, whether nobody is behind it.
-            behind = body[1] if len(body) > 1 else 0
+            behind = body[1] if len(body) > 1 and 0 <= body[1] < len(OPPOSITE) else 0
             return (0, self.order, 0 if ctx.touching(OPPOSITE[behind]) else 1)
         return None
 

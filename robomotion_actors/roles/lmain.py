@@ -421,7 +421,9 @@ class LMain(Role):
                 if self.turn or self.pending:
                     body = (*body, self.turn, *(self.pending or ()))
                     # (side by side, or two by two's tentative count: roles/turn.py)
-                    if self.pending and (self.flags >> 11 & 3 or self.flags >> 24 & 3):
+                    if self.pending and (
+                        self.flags >> 11 & 3 or self.flags >> 24 & 3 or self.flags >> 28 & 7
+                    ):
                         from .turn import side_on
 
                         body = (*body, side_on(self))

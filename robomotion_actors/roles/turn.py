@@ -54,8 +54,9 @@ ahead of the decision.  Each level then forms its own junction; the junction's L
 tunnels above and below (``VERTICAL``) in the new frame, so assembly and disassembly of the new
 section wait for the level below and above as in a straight tunnel.
 
-Three stacked (box ``a x 2 x 6``): the middle level, asked J_LEVEL, asks the level above the
-same before it answers, holding meanwhile: the levels commit from the top down, the decider last.
+Three or more stacked (box ``a x 2 x 6``, ``a x 2 x 8``): a middle level, asked J_LEVEL, asks the
+level above the same before it answers, holding meanwhile: the levels commit from the top down,
+the decider last.
 
 Two tunnels side by side (box ``a x 4 x 2``): the outer one (no tunnel toward the new direction)
 decides.  Its alt-frontend ``Y`` with the turn pending asks the inner tunnel's L-main at its slice
@@ -76,6 +77,16 @@ it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only o
 level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
 held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
 
+Three or four side by side and grids of up to four by four (the cube of side 8): lane ``k``
+from the outer one turns ``2 k`` slices on.  A middle lane is both: told its countdown by the
+lane outside it, its ``Y`` tells the lane inside it (J_SIDE, :func:`tell_inward`) before it takes
+the front.  Before anyone is committed everyone is asked: a tunnel asked or told from the side
+that has a tunnel inside it asks that one first (J_GPREP, :func:`prep_across`, :func:`grid_prep`,
+which holds the front with a tentative count as the J_SIDE prep does), and a middle level of the
+outer column asks the level above it (J_LPREP, and J_LEVEL then) before it answers.  In the new
+frame a middle lane's junction waits for the J_GONE of the lane inside it and sends its own to
+the lane outside it, and its rows have neighbours on both sides.
+
 A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
 old section and by the junction while it takes the old section in (:func:`holds_reverse`): in
 the new section only a backend acts on the controller's, and that exists only once the junction
@@ -91,9 +102,9 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
 
-Not built yet (see docs/turns.md): more than three tunnels stacked or two side by side; any
-request after a turn of three stacked or of two by two tunnels, and a turn of those after a
-reversal.
+Not built yet (see docs/turns.md): more than four tunnels side by side (the tentative count's
+bits); any request after a turn of three or more stacked or side by side or of a grid larger than
+two by two, and a turn of those after a reversal; a second turn of two by two tunnels.
 """
 
 from __future__ import annotations
@@ -175,8 +186,6 @@ def may_turn(m: LMain, turn: int) -> bool:
         return False
     # (A tunnel above the bottom one takes the turn as expected, and turns where the bottom
     # tells it to: J_LEVEL.)
-    if m.flags & o.HAS_LEFT and m.flags & o.HAS_RIGHT:
-        return False  # a tunnel between two others (not built)
     if status == o.ALT_FRONT and m.phase == 2:  # F_REVERSED
         return False
     nfwd = turned(m.fwd, m.up, turn)
@@ -270,7 +279,9 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
     phase = m.phase
     if kind == o.JUNCTION and face == m.up and m.status == o.ALT_FRONT:
         if m.pending is not None and phase == 0 and body:
-            if _side_state(m, _SQ) == 1:  # two by two: the answer to J_LPREP
+            if _side_state(m, _LUP) == 1:  # a grid's middle level: the answer to its J_LPREP
+                _set_bits(m, _LUP, 2 if body[0] == 1 else 3)
+            elif _side_state(m, _SQ) == 1:  # two by two: the answer to J_LPREP
                 _set_bits(m, _SQ, 2 if body[0] == 1 else 3)
             elif body[0] == 1 or _side_state(m, _SIDE_ASK) == 2:
                 # (Two by two: once the inner tunnel is told, the level above held, it turns.)
@@ -328,6 +339,8 @@ def headless_question(m: LMain, ctx, face: int, kind: int, body: tuple):
         return level_prep(m, ctx, body)
     if kind == o.JUNCTION and body and (body[0] == J_SIDE or body[0] == J_PROBE):
         return side_question(m, ctx, face, body)
+    if kind == o.JUNCTION and body and body[0] == J_GPREP:
+        return grid_prep(m, ctx, face, body)
     if kind == o.JUNCTION and body and body[0] == J_GONE:
         return gone_question(m, ctx, face, body)
     if face != m.fwd:
@@ -367,9 +380,9 @@ class JunctionG(LMain):
     def __init__(self, m: LMain, nfwd: int, count: int, turn: int) -> None:
         LMain.__init__(self, m.fwd, m.side, m.up, o.MIDDLE, m.flags | o.JUNCTION_G, True, m.rev)
         if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
-            self.flags |= _SIDE_WAIT  # the outer of two tunnels side by side
-        elif side_k(m) >= 0:
-            self.flags |= _SIDE_INNER  # the inner one
+            self.flags |= _SIDE_WAIT  # an outer tunnel (a tunnel inside it still beside it)
+        if side_k(m) >= 0:
+            self.flags |= _SIDE_INNER  # an inner one (a middle one of three or more: both)
         self.turn = count
         self.nfwd = nfwd
         self.nside = m.fwd
@@ -450,7 +463,7 @@ def child_question(c, ctx, face: int, body: tuple):
     tag = body[0]
     if tag == J_AHEAD:
         return (1,)
-    if (tag == J_SIDE or tag == J_PROBE) and c.child == o.LCHILD2:
+    if (tag == J_SIDE or tag == J_PROBE or tag == J_GPREP) and c.child == o.LCHILD2:
         return side_relay(c, ctx, face, body)
     if tag == J_GONE:
         return gone_relay(ctx, face, body)
@@ -561,7 +574,7 @@ def level_question(m: LMain, ctx, body: tuple):
         and not ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)
     ):
         m.pending = (count, turn)
-        if m.flags & o.HAS_ABOVE and not m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+        if m.flags & o.HAS_ABOVE:
             # A middle level of three or more stacked: the level above first (J_LEVEL, which
             # commits it on yes).  This one holds meanwhile (the word below), so it agrees once
             # that one has: the levels commit from the top down, the decider last.
@@ -713,8 +726,9 @@ class RightG(LMain):
         if m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
             # The outer of two tunnels side by side: the inner one beside it in the new frame.
             self.flags = o.initial_flags(nb | o.HAS_RIGHT) | _SIDE_WAIT
-        elif side_k(m) >= 0:
-            # The inner one: the rows its front makes have the outer one's beside them.
+        if side_k(m) >= 0:
+            # The inner one: the rows its front makes have the outer one's beside them (a
+            # middle one of three or more side by side: both).
             self.flags |= _SIDE_INNER | o.HAS_LEFT | o.ASM_LEFT
         self.turn = count
         self.ofwd, self.oside = m.fwd, m.side
@@ -726,7 +740,7 @@ class RightG(LMain):
         nb = self.flags & (VERTICAL | _SIDE_WAIT)
         if self.flags & _SIDE_WAIT:
             nb |= o.HAS_RIGHT  # the PULLER's row: the inner tunnel's beside it
-        elif self.flags & _SIDE_INNER:
+        if self.flags & _SIDE_INNER:
             nb |= _LEFT_LATER  # the inner one's PULLER row: nobody to its left until reversed
         ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
         ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
@@ -1109,8 +1123,9 @@ def side_on(m) -> int:
     """Flags for INIT-LMAIN from the true-frontend ``m``: the countdown, one slice on."""
     if m.pending is None:
         return 0
-    k, t = side_k(m), tent_k(m)
-    return (k << _SIDE_K if k >= 1 else 0) | (t << _TENT if t >= 1 and k < 0 else 0)
+    k, t, g = side_k(m), tent_k(m), gtent_k(m)
+    flags = (k << _SIDE_K if k >= 1 else 0) | (t << _TENT if t >= 1 and k < 0 else 0)
+    return flags | (g << _GTENT if g >= 1 and k < 0 else 0)
 
 
 def _side_state(m, shift: int) -> int:
@@ -1144,6 +1159,8 @@ def ask_side(m: LMain, ctx):
     turned before this slice).  True while waiting, False when decided, None: go on."""
     k = side_k(m)
     if k >= 0:  # the inner tunnel, told its countdown (its outer neighbour dropped)
+        if k == 0 and tell_inward(m, ctx):
+            return True
         m.phase = T_AGREED if k == 0 else T_PASS
         return False
     if not m.flags & (o.HAS_LEFT | o.HAS_RIGHT) or m.flags & o.HAS_BELOW:
@@ -1170,8 +1187,33 @@ def ask_side(m: LMain, ctx):
     return True
 
 
+def tell_inward(m: LMain, ctx) -> bool:
+    """A middle tunnel of three or more side by side, at any level, its ``Y`` (told countdown 0): it
+    is the outer one for the tunnel inside it, and before it takes the front it tells that one
+    to turn 2 slices on (J_SIDE), as the outer tunnel told it.  True while waiting for the
+    answer (a new role would drop the question).  The answer is yes: the tunnel inside was asked
+    first (:func:`prep_across`, when this one was told) and holds since (at the bottom it takes
+    the front only where this one has an L-group at its slice, J_PROBE; above, its tentative
+    count holds it one slice before its turning slice); a no (never seen) would leave this
+    tunnel turning alone, and is taken like a yes."""
+    if not m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
+        return False  # nobody inside it (its outer neighbour is dropped)
+    state = _side_state(m, _SIDE_ASK)
+    if state >= 2:
+        return False
+    face = _inner_face(m)
+    if state == 0 or not ctx.asking(face, o.JUNCTION):
+        count, turn = m.pending
+        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, m.rev))
+        _set_bits(m, _SIDE_ASK, 1)
+    ctx.stay_awake()
+    return True
+
+
 def side_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
-    """Replies to J_SIDE, J_PROBE and J_GONE (True if it was one)."""
+    """Replies to J_SIDE, J_PROBE, J_GONE and J_GPREP (True if it was one)."""
+    if grid_reply(m, ctx, face, body):
+        return True
     k = (m.flags >> _GONE_K & 3) - 1
     along = face == m.fwd or face == OPPOSITE[m.fwd]  # (a reversal may have come between)
     if k >= 0 and (along if k > 0 else face == OPPOSITE[m.side]) and len(body) in (0, 3):
@@ -1221,7 +1263,7 @@ def side_question(m: LMain, ctx, face: int, body: tuple):
     if body[0] == J_PROBE:
         return (1,) if face == m.side or face == OPPOSITE[m.side] else None
     if len(body) == 6:
-        return side_prep(m, ctx, body)
+        return side_prep(m, ctx, body, face)
     if len(body) != 5:
         return None
     _, k, count, turn, rev = body
@@ -1230,6 +1272,10 @@ def side_question(m: LMain, ctx, face: int, body: tuple):
     if k == 3:
         drop_outer(m, ctx, turn)
         return ()
+    if k == 2 and face != OPPOSITE[m.fwd]:
+        across = prep_across(m, ctx, count, turn)  # three or more side by side: the next first
+        if across is not True:
+            return across
     status = m.status
     ahead = status == o.MIDDLE or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
     if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
@@ -1269,10 +1315,11 @@ def side_relay(c, ctx, face: int, body: tuple):
     if body[0] == J_PROBE and face != to_main:
         return (1,)
     prep = len(body) == 6  # two by two: the prep of the inner upper level (its own bits)
+    grid = body[0] == J_GPREP  # a grid's prep across (its own bits too)
     if face == to_main:
-        shift, onward = _PREP_OUT if prep else _SIDE_OUT, out
-    elif face == out and body[0] == J_SIDE:
-        shift, onward = _PREP_IN if prep else _SIDE_IN, to_main
+        shift, onward = _GP_OUT if grid else _PREP_OUT if prep else _SIDE_OUT, out
+    elif face == out and (body[0] == J_SIDE or grid):
+        shift, onward = _GP_IN if grid else _PREP_IN if prep else _SIDE_IN, to_main
     else:
         return None
     state = c.relaying >> shift & 3
@@ -1288,7 +1335,9 @@ def side_relay(c, ctx, face: int, body: tuple):
 
 def side_relay_reply(c, ctx, face: int, body: tuple) -> None:
     shift = _SIDE_OUT if face == c.outward() else _SIDE_IN if face == c.to_main() else -1
-    if shift >= 0 and c.relaying >> (shift + _PREP_OUT - _SIDE_OUT) & 3 == 1:
+    if shift >= 0 and c.relaying >> (shift + _GP_OUT - _SIDE_OUT) & 3 == 1:
+        shift += _GP_OUT - _SIDE_OUT  # the answer to a grid's prep relayed that way
+    elif shift >= 0 and c.relaying >> (shift + _PREP_OUT - _SIDE_OUT) & 3 == 1:
         shift += _PREP_OUT - _SIDE_OUT  # the answer to a prep relayed that way
     if shift < 0 or c.relaying >> shift & 3 != 1:
         return
@@ -1323,9 +1372,8 @@ def beside_after_reversal(m: LMain, later: int) -> None:
 def new_side(flags: int) -> int:
     """The neighbour a junction's PULLER row has in the new frame: the outer tunnel's, the inner
     one to its right (``+x``, the new side); the inner one's, the outer one's rows to its left."""
-    if flags & _SIDE_WAIT:
-        return o.HAS_RIGHT
-    return o.HAS_LEFT if flags & _SIDE_INNER else 0
+    right = o.HAS_RIGHT if flags & _SIDE_WAIT else 0
+    return right | (o.HAS_LEFT if flags & _SIDE_INNER else 0)  # (a middle tunnel: both)
 
 
 def gone(m: LMain, ctx, k: int, face: int = -1) -> None:
@@ -1382,7 +1430,7 @@ def held(m) -> bool:
     """An inner upper alt-frontend one slice before the turning slice a prep found: it does not
     pass it on the word below (J_BELOW), only once told its countdown (J_SIDE), so that it can
     still turn at the next slice, and not before the outer tunnel has (:func:`side_prep`)."""
-    return side_k(m) < 0 and tent_k(m) == 1
+    return side_k(m) < 0 and (tent_k(m) == 1 or gtent_k(m) == 1)
 
 
 def _outer(m) -> bool:
@@ -1438,6 +1486,8 @@ def square_committed(m: LMain) -> bool:
     49: the outer bottom ``Y`` called its turn off, the three others turned)."""
     if not m.flags & (o.HAS_LEFT | o.HAS_RIGHT) or _side_state(m, _SIDE_ASK) != 2:
         return False
+    if side_k(m) == 0:
+        return True  # a middle tunnel of three or more, told, that told the one inside it
     return bool(m.flags & o.HAS_BELOW or m.flags & o.HAS_ABOVE and _side_state(m, _SQ) == 2)
 
 
@@ -1477,6 +1527,17 @@ def level_prep(m: LMain, ctx, body: tuple):
     if m.pending is None:
         m.pending = (count, turn)
         ctx.stay_awake()
+    if m.flags & o.HAS_ABOVE:
+        # Three or more levels: the level above first (it asks the tunnel beside it in turn).
+        up = _side_state(m, _LUP)
+        if up == 0 or (up == 1 and not ctx.asking(m.up, o.JUNCTION)):
+            ctx.ask(m.up, o.JUNCTION, body)
+            _set_bits(m, _LUP, 1)
+            return None
+        if up == 1:
+            return None
+        if up == 3:
+            return (0,)
     if not _outer(m):
         return (1,)
     state = _prep_state(m, 2)
@@ -1500,7 +1561,7 @@ def _set_prep(m, k: int, state: int) -> None:
     _set_bits(m, _PREP, state)
 
 
-def side_prep(m: LMain, ctx, body: tuple):
+def side_prep(m: LMain, ctx, body: tuple, face: int = -1):
     """A J_SIDE prep (J_SIDE with a sixth element), along the inner upper tunnel of two by two: the
     same way as J_SIDE (could it turn ``k`` slices on?), but it changes nothing but the turn
     pending and the tentative countdown (so that the alt-frontend a slice before the one found
@@ -1508,6 +1569,10 @@ def side_prep(m: LMain, ctx, body: tuple):
     _, k, count, turn, rev, _ = body
     if rev != m.rev or count != m.turn + 1 or k > 2:
         return (0,)
+    if k == 2 and face != OPPOSITE[m.fwd]:
+        across = prep_across(m, ctx, count, turn)  # three or more side by side: the next first
+        if across is not True:
+            return across
     status = m.status
     ahead = status == o.MIDDLE or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
     if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
@@ -1536,6 +1601,111 @@ def side_prep(m: LMain, ctx, body: tuple):
         _set_bits(m, _TENT, k + 1)
     ctx.stay_awake()
     return (1,)
+
+
+# -- more than two tunnels side by side, and a grid of them (N x M, the cube of side 8) --------
+J_GPREP = 19  # (J_GPREP, k, count, turn, rev): a prep across, from a tunnel told or asked at its
+# slice to the one inside it at the same slice (relayed by the L-child-2 between them), and on
+# along that one, L-main to L-main: could it turn ``k`` slices on?  (1,): yes, and it holds (its
+# tentative count, handed on in INIT-LMAIN, keeps its alt-frontend one slice before the turning
+# slice); (0,): no.  Nothing is committed by it; a tunnel with another inside it asks that one
+# (``k + 2``) before it answers.
+_GTENT = 28  # L-main flags, 3 bits: k + 1 of the tentative count a J_GPREP found (1 holds)
+_GPA = 31  # L-main flags, 2 bits: its J_GPREP passed on along its tunnel (1 asked, 2 yes, 3 no)
+_GPA_KEY = 33  # L-main flags, 3 bits: k + 1 of that J_GPREP (a later decision's is another)
+_GPL = 36  # L-main flags, 2 bits: its J_GPREP across to the tunnel inside it (1, 2, 3)
+_GPL_FACE = 1 << 38  # L-main flags: that one asked on ``side`` (else on ``-side``)
+_LUP = 39  # L-main flags, 2 bits: a middle level's J_LPREP passed on to the level above
+_GP_OUT, _GP_IN = 44, 46  # L-child-2 ``relaying`` bits: a relayed J_GPREP, each way
+
+
+def gtent_k(m) -> int:
+    """The tentative count a J_GPREP left with ``m`` (-1: none)."""
+    return (m.flags >> _GTENT & 7) - 1
+
+
+def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4):
+    """Before a tunnel told or asked at its slice (J_SIDE with countdown 2, or a J_GPREP with
+    ``k - 2``) answers, the tunnel inside it, if any, is asked at the same slice whether it can
+    turn ``k`` slices on (J_GPREP), so that a no anywhere is a no before anyone is committed.
+    True: nobody inside, or it said yes; None: waiting; (0,): it said no."""
+    inner = o.HAS_LEFT if toward(m, turn) == o.HAS_RIGHT else o.HAS_RIGHT
+    if not m.flags & inner:
+        return True
+    state = _side_state(m, _GPL)
+    if state == 2:
+        return True
+    if state == 3:
+        return (0,)
+    face = m.side if inner == o.HAS_RIGHT else OPPOSITE[m.side]
+    if state == 0 or not ctx.asking(face, o.JUNCTION):
+        if k + 1 > 7:
+            return (0,)  # (more lanes than the tentative count's bits hold)
+        ctx.ask(face, o.JUNCTION, (J_GPREP, k, count, turn, m.rev))
+        _set_bits(m, _GPL, 1)
+        m.flags = m.flags | _GPL_FACE if face == m.side else m.flags & ~_GPL_FACE
+    ctx.stay_awake()
+    return None
+
+
+def grid_prep(m: LMain, ctx, face: int, body: tuple):
+    """J_GPREP to an L-main: from the side (the tunnel outside it), the tunnel inside it first
+    (:func:`prep_across`); then, as a J_SIDE prep, along its own tunnel to its front: yes if the
+    front can still turn ``k`` slices on from here (an alt-frontend at most one slice before the
+    turning slice that has not asked to take the front, or a true-frontend two or more before),
+    which then holds there (its tentative count); nothing else changes."""
+    _, k, count, turn, rev = body
+    if rev != m.rev or count != m.turn + 1:
+        return (0,)
+    if face != OPPOSITE[m.fwd] and face != m.fwd:
+        across = prep_across(m, ctx, count, turn, k + 2)
+        if across is not True:
+            return across
+    status = m.status
+    ahead = status == o.MIDDLE or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
+    if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
+        return None  # the L-main ahead is being made: asked once it is
+    if ahead and k >= 1:
+        state = _side_state(m, _GPA) if (m.flags >> _GPA_KEY & 7) == k + 1 else 0
+        if state == 0 or (state == 1 and not ctx.asking(m.fwd, o.JUNCTION)):
+            ctx.ask(m.fwd, o.JUNCTION, (J_GPREP, k - 1, count, turn, rev))
+            _set_bits(m, _GPA, 1)
+            m.flags = m.flags & ~(7 << _GPA_KEY) | (k + 1) << _GPA_KEY
+            return None
+        if state == 1:
+            return None
+        return (1 if state == 2 else 0,)
+    if status == o.ALT_FRONT and k >= 1:
+        if k == 1 and (m.phase != 0 or ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)):
+            return (0,)
+    elif status != o.TRUE_FRONT or k < 2:
+        return (0,)
+    if k + 1 > 7:
+        return (0,)
+    if m.pending is None:
+        m.pending = (count, turn)
+    if side_k(m) < 0:
+        m.flags = m.flags & ~(7 << _GTENT) | (k + 1) << _GTENT
+    ctx.stay_awake()
+    return (1,)
+
+
+def grid_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
+    """The answers to an L-main's J_GPREP, along its tunnel or across (True if it was one)."""
+    if face == m.fwd and _side_state(m, _GPA) == 1:
+        shift = _GPA
+    elif _side_state(m, _GPL) == 1 and face == (
+        m.side if m.flags & _GPL_FACE else OPPOSITE[m.side]
+    ):
+        shift = _GPL
+    else:
+        return False
+    if len(body) != 1:
+        _set_bits(m, shift, 0)  # nobody of an L-group there yet: asked again
+    else:
+        _set_bits(m, shift, 2 if body[0] == 1 else 3)
+    ctx.stay_awake()
+    return True
 
 
 __all__ = [

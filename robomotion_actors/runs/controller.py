@@ -78,28 +78,27 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
-    roles are built for: a turn of one tunnel wide and one to three high, or two wide and one
-    or two high; after a turn any request, and a turn after a reversal, for one wide and one
-    or two high or two wide and one high; two by two, a reversal after its turn and its turn
-    after a reversal, not a second turn; three stacked, one turn and nothing else.  The
-    scenario's check and the live controller's are both this one."""
+    roles are built for: a turn of a robot of up to four tunnels side by side and up to four
+    stacked (the cube of side 8 is four by four); after a turn any request, and a turn after a
+    reversal, for one wide and one or two high or two wide and one high; two by two, a reversal
+    after its turn and its turn after a reversal, not a second turn; the other shapes (three or
+    more stacked or side by side), one turn and nothing else.  The scenario's check and the live
+    controller's are both this one."""
     if kind == REVERSE and not turns:
         return None
     one_wide, two_wide = lanes == 1, lanes == 2
     square = two_wide and levels == 2
-    if kind != REVERSE and not ((one_wide and levels <= 3) or (two_wide and levels <= 2)):
-        return (
-            "turns are built for a robot one tunnel wide and one to three high, or two tunnels "
-            "wide and one or two high, only"
-        )
+    if kind != REVERSE and not (lanes <= 4 and levels <= 4):
+        return "turns are built for a robot of up to four tunnels wide and four high, only"
     steered = (one_wide and levels <= 2) or (two_wide and levels == 1)
     if steered:
         return None
-    if levels == 3 and (turns or reversals):
+    if not square and (turns or reversals):
         return (
             ("a request after a turn" if turns else "a turn after a reversal")
             + " is built for a robot one tunnel wide and one or two high, or two tunnels wide "
-            "and one or two high, only (three stacked tunnels turn once, with no other request)"
+            "and one or two high, only (three or more stacked or side by side turn once, with "
+            "no other request)"
         )
     if turns and square and kind != REVERSE:
         return (

@@ -37,6 +37,9 @@ box ``length x 2 x 2`` (the robot turns are built for so far; ``--turn``):
 
     python -m robomotion_actors.runs.steering --turn --length 8 --seeds 5 [--right]
 
+(``--width`` and ``--height`` give other boxes; ``--after``, the steps run after the request,
+300 unless told: the cube of side 8 needs 600 to 900 for its turn to take full effect.)
+
 and a robustness sweep of routes with several requests (``--routes``: the families of
 :data:`ROUTES`, on boxes ``--boxes``, seeds ``--first-seed`` .. ``--seeds``, the three models,
 drop 0 and 0.3, the first turn left and right); a run passes with no violation, no deadlock, a
@@ -135,8 +138,8 @@ def turn_effect(
     height: int = 2,
 ) -> dict[str, Any]:
     """The figures of one left (or right) turn at step ``at`` of a box ``length x width x
-    height`` (one of the shapes turns are built for: width 2 and height 2 or 4, or width 4
-    and height 2)."""
+    height`` (one of the shapes turns are built for: width and height 2 to 8, even; 8 x 8 x 8
+    is the cube of side 8)."""
     sign = -1 if right else 1  # along the new axis: +y (left) or -y (right)
     means: list[tuple[float, float]] = []  # the centre of mass after each step
     lowest: list[int] = []  # the smallest x of a module after each step
@@ -315,9 +318,12 @@ def main() -> None:
     p.add_argument("--first-seed", type=int, default=1, help="sweep: seeds first .. --seeds")
     p.add_argument("--turn", action="store_true", help="a left turn of a box LENGTH x W x H")
     p.add_argument("--length", type=int, default=8, help="turn: the box's length")
-    p.add_argument("--width", type=int, default=2, help="turn: the box's width (2 or 4)")
-    p.add_argument("--height", type=int, default=2, help="turn: the box's height (2 or 4)")
+    p.add_argument("--width", type=int, default=2, help="turn: the box's width (2 to 8)")
+    p.add_argument("--height", type=int, default=2, help="turn: the box's height (2 to 8)")
     p.add_argument("--right", action="store_true", help="turn: a right turn instead")
+    p.add_argument(
+        "--after", type=int, default=300, help="turn: steps run after the request (a big robot)"
+    )
     p.add_argument("--routes", default="", help="the routes sweep: families, comma-separated")
     p.add_argument("--boxes", default="8x2x2", help="routes: boxes, comma-separated (8x4x2)")
     args = p.parse_args()
@@ -348,6 +354,7 @@ def main() -> None:
                 at=args.at,
                 controller_drop=args.controller_drop,
                 right=args.right,
+                after=args.after,
                 width=args.width,
                 height=args.height,
             )

@@ -1,0 +1,130 @@
+"""CHANGE-DIRECTION of a grid of tunnels: four or more stacked (box a x 2 x 8), and N side by side
+by M stacked (boxes a x 6 x 4, a x 4 x 6, and the cube of side 8, 4 x 4 tunnels; roles/turn.py,
+docs/turns.md "A grid of tunnels").  The bottom outer tunnel decides for all: it asks everyone
+first, committing nobody (J_LPREP up its column, each level asking the one above and the tunnel
+beside it, J_SIDE prep, each tunnel with another inside it asking that one, J_GPREP), then commits
+the inner bottom tunnel (which asks the one inside it before it agrees) and only on its yes its
+column (J_LEVEL, top-down); each tunnel's ``Y`` then tells the one inside it at its level, 2
+slices on.
+
+Whole runs in every execution model, with and without message loss, every move checked by the
+authority and the monitors and the trace by ``robomotion trace verify`` (the checks:
+tests/test_turns_wideN.py :func:`check_turned`); and the prep's rules one message at a time.
+"""
+
+from __future__ import annotations
+
+import pytest
+from test_roles import FakeContext
+from test_turns_wideN import IDS, MODELS, TURNS, check_turned, turned_route
+
+from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ
+from robomotion_actors.roles import LMain, turn
+from robomotion_actors.roles import orders as o
+from robomotion_actors.runs.scenario import Scenario
+
+
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "faults"), MODELS, ids=IDS)
+def test_four_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
+    model, faults, kind, leg, tmp_path
+):
+    """Box 8 x 2 x 8, +x 3, then 8 units along the new axis: the four junctions at the slice of
+    the bottom's ``Y``, and afterwards every level in its own two layers of the new section."""
+    sides = (8, 2, 8)
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run)
+
+
+@pytest.mark.parametrize("sides", [(8, 6, 4), (8, 4, 6)], ids=["3x2", "2x3"])
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "faults"), MODELS, ids=IDS)
+def test_three_by_two_and_two_by_three_tunnels_turn_and_travel_on_aligned(
+    model, faults, kind, leg, sides, tmp_path
+):
+    """Boxes 8 x 6 x 4 and 8 x 4 x 6: lane ``k`` (from the outer one) turns ``2 k`` slices after
+    the decider, every level of it at one slice, and afterwards every tunnel in its own
+    cross-section of the new frame."""
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "faults"), MODELS, ids=IDS)
+def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
+    model, faults, kind, leg, tmp_path
+):
+    """The cube of side 8 (4 x 4 tunnels), +x 3, then 8 units along the new axis: the four
+    lanes' junctions at ``d``, ``d + 2``, ``d + 4``, ``d + 6``, the four levels of each at one
+    slice, and afterwards each of the sixteen tunnels in its own two columns and two layers,
+    their ends along the new axis at most three rows apart (the back of the lane furthest in,
+    whose section began six rows further back, may still be coming in with message loss)."""
+    sides = (8, 8, 8)
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run, ends=3)
+
+
+def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_nothing_after_them():
+    """The scenario takes a turn of the cube of side 8 and of a box a x 6 x 4, but no request
+    after it (not tried, or, the cube's reversal after its turn, not clean: docs/turns.md), nor a
+    turn of a robot five tunnels wide."""
+    for world in ({"size": 8}, {"shape": "box", "sides": [8, 6, 4]}):
+        for control in (
+            [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
+            [{"request": "turn-left", "at": 3}, {"request": "turn-right", "at": 90}],
+            [{"request": "reverse", "at": 3}, {"request": "turn-left", "at": 90}],
+        ):
+            Scenario.from_dict({"world": world, "control": control[:1]})
+            with pytest.raises(ValueError, match="is built for"):
+                Scenario.from_dict({"world": world, "control": control})
+    with pytest.raises(ValueError, match="up to four tunnels wide and four high"):
+        Scenario.from_dict({"world": {"size": 10}, "control": [{"request": "turn-right", "at": 3}]})
+
+
+# -- the prep, one message at a time (left turn: facing +x with +z up, left is +y; the outer
+# tunnel at +side, the ones inside it at -side) ---------------------------------------------------
+
+
+def test_a_grid_prep_from_the_side_asks_the_tunnel_inside_first_then_goes_along():
+    """J_GPREP (countdown 4) from the outer side to a middle L-group with a tunnel inside it: it
+    asks that one J_GPREP with 6 first (its -side face); on its yes it passes the prep on along
+    its own tunnel (countdown 3) and answers only with that answer; nothing is committed (no
+    countdown, neighbours kept)."""
+    main = LMain(PX, PY, PZ, o.MIDDLE, o.initial_flags(o.HAS_LEFT | o.HAS_RIGHT), True)
+    ctx = FakeContext(touching=(PX, NX, PY, NY, PZ))
+    word = (turn.J_GPREP, 4, 1, o.LEFT, 0)
+    assert main.on_question(ctx, PY, o.JUNCTION, word) is None
+    assert ctx.asked == [(NY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0))]
+    main.on_reply(ctx, NY, o.JUNCTION, (1,))
+    ctx.asked.clear()
+    assert main.on_question(ctx, PY, o.JUNCTION, word) is None
+    assert ctx.asked == [(PX, o.JUNCTION, (turn.J_GPREP, 3, 1, o.LEFT, 0))]
+    main.on_reply(ctx, PX, o.JUNCTION, (1,))
+    assert main.on_question(ctx, PY, o.JUNCTION, word) == (1,)
+    assert turn.side_k(main) < 0 and main.flags & o.HAS_LEFT and main.flags & o.HAS_RIGHT
+    # A no from inside is a no, and nothing is passed on along.
+    main = LMain(PX, PY, PZ, o.MIDDLE, o.initial_flags(o.HAS_LEFT | o.HAS_RIGHT), True)
+    ctx = FakeContext(touching=(PX, NX, PY, NY, PZ))
+    main.on_question(ctx, PY, o.JUNCTION, word)
+    main.on_reply(ctx, NY, o.JUNCTION, (0,))
+    ctx.asked.clear()
+    assert main.on_question(ctx, PY, o.JUNCTION, word) == (0,) and ctx.asked == []
+
+
+def test_a_grid_prep_holds_the_front_one_slice_before_its_turning_slice():
+    """At the front, J_GPREP answers as a J_SIDE prep: an alt-frontend with countdown 1 that has
+    not asked to take the front says yes and takes the turn pending with a tentative count 0+1,
+    which holds it: above another level it does not take the front on the word below
+    (J_BELOW) until told its countdown; with countdown 0 it says no."""
+    up = LMain(PX, PY, PZ, o.ALT_FRONT, o.initial_flags(o.HAS_BELOW | o.HAS_RIGHT), True)
+    ctx = FakeContext(touching=(PX, NX, PY, PZ, NZ))
+    assert up.on_question(ctx, NX, o.JUNCTION, (turn.J_GPREP, 1, 1, o.LEFT, 0)) == (1,)
+    assert up.pending == (1, o.LEFT) and turn.gtent_k(up) == 1 and turn.held(up)
+    up.on_reply(ctx, NZ, o.JUNCTION, (1, o.TRUE_FRONT))  # J_BELOW: the level below has passed
+    assert up.phase == 0
+    ctx.asked.clear()
+    up.on_tick(ctx)
+    assert not any(k == o.STOP_BEING_FRONTEND for _, k, _ in ctx.asked)
+    late = LMain(PX, PY, PZ, o.ALT_FRONT, o.initial_flags(o.HAS_BELOW), True)
+    assert late.on_question(ctx, NX, o.JUNCTION, (turn.J_GPREP, 0, 1, o.LEFT, 0)) == (0,)
