@@ -7,11 +7,11 @@ cdef class Endpoint:
 
     cpdef cancel_all(self)
     cpdef list due(self, tick, retry_every=*)
-    cpdef match_reply(self, face, env)
-    cpdef cached_reply(self, face, env)
-    cpdef bint stale(self, face, env) except -1
-    cpdef answer(self, face, env, body)
+    cpdef match_reply(self, face, tuple env)
+    cpdef cached_reply(self, face, tuple env)
+    cpdef bint stale(self, face, tuple env) except -1
+    cpdef answer(self, face, tuple env, body)
     cpdef forget(self, face=*)
 
 
-cpdef dispatch(Endpoint ep, role, ctx, face, env, send)
+cpdef dispatch(Endpoint ep, role, ctx, face, tuple env, send)

@@ -6,6 +6,7 @@ from .world cimport World
 
 
 cdef bint COMPILED
+cdef object _new_tuple
 
 
 cdef class Authority:

@@ -39,6 +39,9 @@ class Move(NamedTuple):
     partner: int  # -1 when no module is carried
 
 
+_new_tuple = tuple.__new__
+
+
 class _Pending:
     __slots__ = ("mid", "face", "kind", "b", "due", "cells")
 
@@ -279,7 +282,9 @@ class Authority:
         self._last[mid] = t
         self._ver += 1
         self.kinds[kind] += 1
-        move = Move(mid, c, dst, kind, partner)
+        # (The named tuple built by ``tuple.__new__``: what ``Move(...)`` does, without
+        # the interpreted ``__new__`` that the named tuple's class carries.)
+        move = _new_tuple(Move, (mid, c, dst, kind, partner))
         self.moves.append(move)
         if self.on_move is not None:
             self.on_move(move)

@@ -9,4 +9,4 @@ cdef class Module:
     cdef public list mail
     cdef public Endpoint ep
     cdef public bint keep
-    cdef public long long moved, moves, sensed, watch, watch_gone, req, rank, ticks, until
+    cdef public long long moved, moves, req, rank, ticks, until

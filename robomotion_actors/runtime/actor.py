@@ -61,11 +61,14 @@ class Role:
 
 class Module:
     """One actor.  ``mail`` is ``None`` or a flat list ``[face, envelope, face,
-    envelope, ...]``, oldest first (no pair tuple to allocate a message)."""
+    envelope, ...]``, oldest first (no pair tuple to allocate a message).
+
+    What the move notifications write for the modules around a move (which faces
+    changed, which faces wake it) is kept by the runtime in flat arrays by module
+    id, not here: see :class:`~robomotion_actors.runtime.base.Runtime`."""
 
     __slots__ = (
-        "id", "role", "mail", "ep", "keep", "moved", "moves", "sensed", "watch", "watch_gone",
-        "req", "rank", "ticks", "until",
+        "id", "role", "mail", "ep", "keep", "moved", "moves", "req", "rank", "ticks", "until",
     )
 
     def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
@@ -76,9 +79,6 @@ class Module:
         self.keep = False  # the role asked for another turn
         self.moved = 0  # latest position event, delivered at the next turn
         self.moves = 0  # how many times it changed place (stamps the messages it sends)
-        self.sensed = 0  # bit f set: the contact on face f changed since the last turn
-        self.watch = 0x3F  # faces where a module arriving wakes this one
-        self.watch_gone = 0x3F  # faces where a module leaving wakes this one
         self.req = -1  # the turn (``ticks``) in which it last asked to move
         self.rank = rank  # place in the scheduling order
         self.ticks = 0  # turns taken (the module's own clock)

@@ -4,6 +4,7 @@ cimport cython
 
 from protocols.qr cimport Endpoint
 
+from ..physics.authority cimport Authority
 from ..physics.world cimport World
 
 from .actor cimport Module
@@ -17,8 +18,10 @@ cdef class Runtime:
     # Like a plain class: other attributes can be set on a runtime, and weakly referenced.
     cdef dict __dict__
     cdef object __weakref__
-    cdef public object world, seed, authority, faults, policy, transport, _capacity, retry_every
+    cdef public object world, seed, faults, policy, transport, _capacity, retry_every
+    cdef public Authority authority
     cdef public list modules, _pos, role_changes, controller_inbox
+    cdef public bytearray _sensed, _watch, _watch_gone, _remembered
     cdef public dict _occ
     cdef public bint _lossy, _direct, _instant
     cdef public Context ctx
@@ -42,14 +45,15 @@ cdef class Runtime:
     @cython.locals(mail=list)
     cpdef bint _land(self, Module m, int face, env) except -1
     @cython.locals(ctx=Context, mail=list, how=cython.longlong, ep=Endpoint, i=Py_ssize_t,
-                   face=int)
+                   face=int, env=tuple)
     cpdef turn(self, Module m)
     cpdef wake_later(self, Module m)
     cpdef pause(self, Module m, steps)
     cpdef switch_role(self, Module m, role)
     @cython.locals(m=Module)
     cpdef _notify(self, Py_ssize_t mid, int how)
-    @cython.locals(nm=Module, modules=list, occ=dict, arrived=bint, bit=cython.longlong,
+    @cython.locals(modules=list, occ=dict, arrived=bint, bit=cython.longlong,
+                   sensed=bytearray, remembered=bytearray, watch=bytearray,
                    ep=Endpoint, world=World, src=cython.longlong, dst=cython.longlong,
                    c0=cython.longlong, c1=cython.longlong, c2=cython.longlong, k=int, j=int,
                    c=cython.longlong, f=int, delta=cython.longlong, nb=Py_ssize_t, face=int)

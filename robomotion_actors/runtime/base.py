@@ -56,6 +56,20 @@ class Runtime:
         self.authority.on_move = self._on_move
         self.authority.on_abort = self._on_abort
         self.modules = [Module(i, r) for i, r in enumerate(roles)]
+        # What a move writes for the modules around it, one byte a module (by id)
+        # rather than in the module objects: the move notifications then read and
+        # write a few bytes close together, not two cold objects a neighbour
+        # (the module's and its endpoint's).
+        n = len(self.modules)
+        # Bit f set: the contact on face f changed since the module's last turn.
+        self._sensed = bytearray(n)
+        # The faces where a module arriving (leaving) wakes it.
+        self._watch = bytearray(b"\x3f") * n
+        self._watch_gone = bytearray(b"\x3f") * n
+        # Bit f set: the module's endpoint may remember a reply on face f (a
+        # superset of ``ep.remembered``, kept after every message read and every
+        # forget, so that a clear bit needs no look at the endpoint).
+        self._remembered = bytearray(n)
         self.faults = faults or Faults()
         self.policy = FaultPolicy(self.faults, seed) if self.faults.any else None
         self._lossy = self.policy is not None and self.faults.lossy
@@ -253,12 +267,14 @@ class Runtime:
                 if env[0] == TELL:
                     m.role.on_tell(ctx, face, env[1], env[3])
                 else:
-                    dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, ctx.send)
+                    ep = m.ep or self.endpoint(m)
+                    dispatch(ep, m.role, ctx, face, env, ctx.send)
+                    self._remembered[m.id] = ep.remembered
             m.mail = None
         role = m.role
         if role.ticks:
             role.on_tick(ctx)
-        m.sensed = 0
+        self._sensed[m.id] = 0
         ep = m.ep
         if ep is not None and ep.pending:
             for face, env in ep.due(m.ticks, self.retry_every):
@@ -288,7 +304,8 @@ class Runtime:
         if m.ep is not None:
             m.ep.cancel_all()
         m.role = role
-        m.watch = m.watch_gone = 0x3F  # a new role senses every face until it says otherwise
+        # A new role senses every face until it says otherwise.
+        self._watch[m.id] = self._watch_gone[m.id] = 0x3F
         self.role_changes.append((m.id, role.name))
         role.on_start(self.ctx)
         m.keep = True
@@ -305,7 +322,7 @@ class Runtime:
             m.moves += 1
             # Every face link of a module that moved broke: what it had received
             # there but not read yet was meant for the place it left.
-            m.sensed = 0x3F
+            self._sensed[mid] = 0x3F
             if m.mail:
                 self.stale += len(m.mail) // 2
                 m.mail.clear()
@@ -314,6 +331,7 @@ class Runtime:
                 # replies remembered for them, no longer mean anything.
                 m.ep.cancel_all()
                 m.ep.forget()
+            self._remembered[mid] = 0
         self.wake(m)
 
     def _on_abort(self, mid: int) -> None:
@@ -329,6 +347,8 @@ class Runtime:
         modules = self.modules
         world = self._world
         occ = self._occ
+        sensed = self._sensed
+        remembered = self._remembered
         src = move.src
         dst = move.dst
         kind = move.kind
@@ -342,6 +362,7 @@ class Runtime:
         for j in range(k):
             c = c0 if j == 0 else (c1 if j == 1 else c2)
             arrived = world.at(c) >= 0 if COMPILED else c in occ
+            watch = self._watch if arrived else self._watch_gone
             for f in range(6):
                 delta = DELTA[f]
                 if COMPILED:
@@ -351,13 +372,13 @@ class Runtime:
                 if nb >= 0:
                     face = OPPOSITE[f]
                     bit = 1 << face
-                    nm = modules[nb]
-                    nm.sensed |= bit
-                    ep = nm.ep
-                    if ep is not None and ep.remembered & bit:
+                    sensed[nb] |= bit
+                    if remembered[nb] & bit:
+                        ep = modules[nb].ep
                         ep.forget(face)  # another neighbour there now
-                    if (nm.watch if arrived else nm.watch_gone) & bit:
-                        self.wake(nm)
+                        remembered[nb] = ep.remembered
+                    if watch[nb] & bit:
+                        self.wake(modules[nb])
 
     # -- figures --------------------------------------------------------------------------
     def counters(self) -> dict[str, int]:

@@ -80,20 +80,21 @@ class Context:
     def contact_changed(self, face: int) -> bool:
         """Did the contact on ``face`` change (a module came, left or was replaced)
         since this module's previous turn?"""
-        return bool(self._m.sensed >> face & 1)
+        return bool(self._rt._sensed[self._m.id] >> face & 1)
 
     @property
     def changes(self) -> int:
         """Bit mask of the faces whose contact changed since the previous turn."""
-        return self._m.sensed
+        return self._rt._sensed[self._m.id]
 
     def watch(self, faces: int, gone: int | None = None) -> None:
         """Only a module arriving on one of ``faces`` (a bit mask), or leaving one
         of ``gone`` (default: the same faces), gives this module a turn; the other
         changes are still seen in :attr:`changes` at its next turn."""
-        m = self._m
-        m.watch = faces
-        m.watch_gone = faces if gone is None else gone
+        # (Only the six face bits mean anything: one byte a module holds them.)
+        mid = self._m.id
+        self._rt._watch[mid] = faces & 0x3F
+        self._rt._watch_gone[mid] = (faces if gone is None else gone) & 0x3F
 
     def can_move(self, face: int, kind: str = "slide", b: int | None = None) -> bool:
         """Is this move possible now?"""
