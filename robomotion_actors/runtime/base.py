@@ -55,7 +55,13 @@ class Runtime:
         self.authority = Authority(world, convex_transitions=convex_transitions)
         self.authority.on_move = self._on_move
         self.authority.on_abort = self._on_abort
-        self.modules = [Module(i, r) for i, r in enumerate(roles)]
+        # The module objects are made in the order in which they take their turns
+        # (the model's, see ``allocation_order``), so that the modules of one
+        # step lie close together in memory, in the order they are read.
+        modules: list = [None] * len(roles)
+        for i in self.allocation_order(len(roles), seed):
+            modules[i] = Module(i, roles[i])
+        self.modules = modules
         # What a move writes for the modules around it, one byte a module (by id)
         # rather than in the module objects: the move notifications then read and
         # write a few bytes close together, not two cold objects a neighbour
@@ -115,6 +121,12 @@ class Runtime:
             m.role.on_start(ctx)
         for m in self.modules:
             self.wake(m)
+
+    def allocation_order(self, n: int, seed: int):
+        """The module ids in the order their objects are made (called once, by
+        the constructor): the order of the turns in a step, where the model
+        fixes one.  Memory layout only: it changes no outcome."""
+        return range(n)
 
     async def advance(self) -> list[Move]:
         """Run one time step; return the moves applied in it, in order."""

@@ -21,8 +21,8 @@ class SerialRuntime(Runtime):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        order = list(range(len(self.modules)))
-        stream(self.seed, "schedule/permutation").shuffle(order)
+        order = self._order
+        del self._order
         self.by_rank = [self.modules[i] for i in order]
         for rank, m in enumerate(self.by_rank):
             m.rank = rank
@@ -34,6 +34,14 @@ class SerialRuntime(Runtime):
         self._due_next = bytearray(n)
         self._rank = n  # rank of the module taking its turn
         self._timers: dict[int, list[Module]] = {}
+
+    def allocation_order(self, n: int, seed: int) -> list[int]:
+        # The turns' order (drawn here, before the modules are made, so that they
+        # are made in it).
+        order = list(range(n))
+        stream(seed, "schedule/permutation").shuffle(order)
+        self._order = order
+        return order
 
     def wake(self, m: Module) -> None:
         r = m.rank
