@@ -55,7 +55,27 @@ class Runtime:
         self.authority = Authority(world, convex_transitions=convex_transitions)
         self.authority.on_move = self._on_move
         self.authority.on_abort = self._on_abort
-        self.modules = [Module(i, r) for i, r in enumerate(roles)]
+        # The module objects are made in the order in which they take their turns
+        # (the model's, see ``allocation_order``), so that the modules of one
+        # step lie close together in memory, in the order they are read.
+        modules: list = [None] * len(roles)
+        for i in self.allocation_order(len(roles), seed):
+            modules[i] = Module(i, roles[i])
+        self.modules = modules
+        # What a move writes for the modules around it, one byte a module (by id)
+        # rather than in the module objects: the move notifications then read and
+        # write a few bytes close together, not two cold objects a neighbour
+        # (the module's and its endpoint's).
+        n = len(self.modules)
+        # Bit f set: the contact on face f changed since the module's last turn.
+        self._sensed = bytearray(n)
+        # The faces where a module arriving (leaving) wakes it.
+        self._watch = bytearray(b"\x3f") * n
+        self._watch_gone = bytearray(b"\x3f") * n
+        # Bit f set: the module's endpoint may remember a reply on face f (a
+        # superset of ``ep.remembered``, kept after every message read and every
+        # forget, so that a clear bit needs no look at the endpoint).
+        self._remembered = bytearray(n)
         self.faults = faults or Faults()
         self.policy = FaultPolicy(self.faults, seed) if self.faults.any else None
         self._lossy = self.policy is not None and self.faults.lossy
@@ -101,6 +121,12 @@ class Runtime:
             m.role.on_start(ctx)
         for m in self.modules:
             self.wake(m)
+
+    def allocation_order(self, n: int, seed: int):
+        """The module ids in the order their objects are made (called once, by
+        the constructor): the order of the turns in a step, where the model
+        fixes one.  Memory layout only: it changes no outcome."""
+        return range(n)
 
     async def advance(self) -> list[Move]:
         """Run one time step; return the moves applied in it, in order."""
@@ -253,12 +279,14 @@ class Runtime:
                 if env[0] == TELL:
                     m.role.on_tell(ctx, face, env[1], env[3])
                 else:
-                    dispatch(m.ep or self.endpoint(m), m.role, ctx, face, env, ctx.send)
+                    ep = m.ep or self.endpoint(m)
+                    dispatch(ep, m.role, ctx, face, env, ctx.send)
+                    self._remembered[m.id] = ep.remembered
             m.mail = None
         role = m.role
         if role.ticks:
             role.on_tick(ctx)
-        m.sensed = 0
+        self._sensed[m.id] = 0
         ep = m.ep
         if ep is not None and ep.pending:
             for face, env in ep.due(m.ticks, self.retry_every):
@@ -288,7 +316,8 @@ class Runtime:
         if m.ep is not None:
             m.ep.cancel_all()
         m.role = role
-        m.watch = m.watch_gone = 0x3F  # a new role senses every face until it says otherwise
+        # A new role senses every face until it says otherwise.
+        self._watch[m.id] = self._watch_gone[m.id] = 0x3F
         self.role_changes.append((m.id, role.name))
         role.on_start(self.ctx)
         m.keep = True
@@ -305,7 +334,7 @@ class Runtime:
             m.moves += 1
             # Every face link of a module that moved broke: what it had received
             # there but not read yet was meant for the place it left.
-            m.sensed = 0x3F
+            self._sensed[mid] = 0x3F
             if m.mail:
                 self.stale += len(m.mail) // 2
                 m.mail.clear()
@@ -314,6 +343,7 @@ class Runtime:
                 # replies remembered for them, no longer mean anything.
                 m.ep.cancel_all()
                 m.ep.forget()
+            self._remembered[mid] = 0
         self.wake(m)
 
     def _on_abort(self, mid: int) -> None:
@@ -329,6 +359,8 @@ class Runtime:
         modules = self.modules
         world = self._world
         occ = self._occ
+        sensed = self._sensed
+        remembered = self._remembered
         src = move.src
         dst = move.dst
         kind = move.kind
@@ -342,6 +374,7 @@ class Runtime:
         for j in range(k):
             c = c0 if j == 0 else (c1 if j == 1 else c2)
             arrived = world.at(c) >= 0 if COMPILED else c in occ
+            watch = self._watch if arrived else self._watch_gone
             for f in range(6):
                 delta = DELTA[f]
                 if COMPILED:
@@ -351,13 +384,13 @@ class Runtime:
                 if nb >= 0:
                     face = OPPOSITE[f]
                     bit = 1 << face
-                    nm = modules[nb]
-                    nm.sensed |= bit
-                    ep = nm.ep
-                    if ep is not None and ep.remembered & bit:
+                    sensed[nb] |= bit
+                    if remembered[nb] & bit:
+                        ep = modules[nb].ep
                         ep.forget(face)  # another neighbour there now
-                    if (nm.watch if arrived else nm.watch_gone) & bit:
-                        self.wake(nm)
+                        remembered[nb] = ep.remembered
+                    if watch[nb] & bit:
+                        self.wake(modules[nb])
 
     # -- figures --------------------------------------------------------------------------
     def counters(self) -> dict[str, int]:
