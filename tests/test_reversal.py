@@ -107,10 +107,16 @@ def test_a_reversal_swaps_frontend_and_backend(before, after):
 
 def test_a_new_alt_frontend_reversed_is_a_cleared_backend():
     """Nothing stands beyond a new alt-frontend (Proposition 13): reversed, it has nothing to
-    check behind it and only waits for the L-groups above and to its right."""
+    check behind it and only waits for the L-groups above and to its right; until then it and
+    its L-children are BACKEND, not BACKEND_CLEAR (the backend ahead would free them at once:
+    tests/test_steer_around_turns.py)."""
+    from robomotion_actors.roles import lmain as lmain_module
+
     main = lmain(o.ALT_FRONT)
-    main.on_tell(FakeContext(touching={PY, PZ}), CTL, o.REVERSE_DIRECTION, (1,))
-    assert main.status == o.BACKEND_CLEAR
+    ctx = FakeContext(touching={PY, PZ})
+    main.on_tell(ctx, CTL, o.REVERSE_DIRECTION, (1,))
+    assert main.status == o.BACKEND and main.phase == lmain_module.B_CLEAR
+    assert {b[1] for f, k, b in ctx.asked if k == o.INIT_LCHILD} == {o.BACKEND}
 
 
 def test_questions_between_l_groups_are_answered_only_in_the_same_direction():

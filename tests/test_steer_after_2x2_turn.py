@@ -7,7 +7,8 @@ tells the four tunnels apart by the tunnel each module was built in (as for two 
 side), and what the side-by-side and stacked cases needed is per level or per lane.  Whole runs
 in every execution model, with and without message loss, every move checked by the authority
 and the monitors, the traces by ``robomotion trace verify``.  A second turn of two by two
-tunnels is still refused (U route: one run in 120 with a front skew of 2).
+tunnels is built too (tests/test_steer_around_turns.py; the U route's run with a front skew of
+2 was the stacked tunnels' reversal, fixed in roles/lmain.py).
 """
 
 from __future__ import annotations
@@ -131,23 +132,33 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
     assert_four_sections_across(sim, start)
 
 
-def test_two_by_two_tunnels_take_a_reversal_with_a_turn_but_not_a_second_turn():
-    """The scenario takes a reversal after a turn and a turn after a reversal of a box a x 4 x 4,
-    and refuses two turns in one line; the controller likewise, live."""
+def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
+    """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
+    box a x 4 x 4 (tests/test_steer_around_turns.py runs them), and refuses, in one line, a turn
+    of a box a x 4 x 6; the controller likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
 
     world = {"world": {"shape": "box", "sides": [8, 4, 4]}}
-    for requests in (["turn-left", "reverse"], ["reverse", "turn-right", "reverse"]):
+    for requests in (
+        ["turn-left", "reverse"],
+        ["reverse", "turn-right", "reverse"],
+        ["turn-left", "reverse", "turn-right"],
+        ["turn-left", "turn-left"],
+    ):
         control = [{"request": r, "at": 3 + 10 * i} for i, r in enumerate(requests)]
         Scenario.from_dict({**world, "control": control})
-    two = [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 9}]
-    two.append({"request": "turn-right", "at": 20})
-    with pytest.raises(ValueError, match="a second turn is built"):
-        Scenario.from_dict({**world, "control": two})
+    with pytest.raises(ValueError, match="one or two high, only"):
+        Scenario.from_dict(
+            {
+                "world": {"shape": "box", "sides": [8, 4, 6]},
+                "control": [{"request": "turn-left", "at": 3}],
+            }
+        )
     ctl = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
-    for kind in ("reverse", "turn-right", "reverse"):
+    kinds = ["reverse", "turn-right", "reverse", "turn-left"]
+    for kind in kinds:
         ctl.request(kind)
-    with pytest.raises(ControlError, match="a second turn is built"):
-        ctl.request("turn-left")
-    assert [r["request"] for r in ctl.records()] == ["reverse", "turn-right", "reverse"]
+    assert [r["request"] for r in ctl.records()] == kinds
+    with pytest.raises(ControlError, match="one or two high, only"):
+        Simulation(box(8, 4, 6), seed=1, goal=None, max_steps=10).controller.request("turn-left")

@@ -420,8 +420,9 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     """Live (robomotion control): a second turn or a reversal after a turn of two tunnels side by
     side is queued (tests/test_steer_after_wide_turn.py runs them), and a turn after that
     reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two turns
-    (tests/test_turns_2x2.py), after a reversal too, and reverses after a turn
-    (tests/test_steer_after_2x2_turn.py), but is refused, in one line, a second turn."""
+    (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
+    (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
+    tunnels (tests/test_steer_around_turns.py); four stacked are refused a turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -434,29 +435,21 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
         "reverse",
         "turn-right",
     ]
-    square = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
-    for kind in ("reverse", "turn-left", "reverse"):
-        square.request(kind)
-    assert [r["request"] for r in square.records()] == ["reverse", "turn-left", "reverse"]
-    for kind in ("turn-right", "turn-left"):
-        with pytest.raises(ControlError, match="a second turn is built"):
-            square.request(kind)
-    stacked = Simulation(box(8, 2, 6), seed=1, goal=None, max_steps=10).controller
-    stacked.request("turn-left")  # three stacked tunnels turn once, with no other request
-    with pytest.raises(ControlError, match="a request after a turn is built"):
-        stacked.request("reverse")
-    stacked = Simulation(box(8, 2, 6), seed=1, goal=None, max_steps=10).controller
-    stacked.request("reverse")
-    with pytest.raises(ControlError, match="a turn after a reversal is built"):
-        stacked.request("turn-left")
-    for control in (["turn-left", "reverse"], ["reverse", "turn-right"]):
-        with pytest.raises(ValueError, match="three stacked tunnels"):
+    # two by two and three stacked: any request around a turn (tests/test_steer_around_turns.py)
+    for sides in ((8, 4, 4), (8, 2, 6)):
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("reverse", "turn-left", "reverse", "turn-right", "turn-left"):
+            ctl.request(kind)
+        assert [r["request"] for r in ctl.records()][-2:] == ["turn-right", "turn-left"]
+        for control in (["turn-left", "reverse"], ["reverse", "turn-right", "turn-left"]):
             Scenario.from_dict(
                 {
-                    "world": {"shape": "box", "sides": [8, 2, 6]},
+                    "world": {"shape": "box", "sides": list(sides)},
                     "control": [{"request": r, "at": 5 + 10 * i} for i, r in enumerate(control)],
                 }
             )
+    with pytest.raises(ControlError, match="one to three high"):
+        Simulation(box(8, 2, 8), seed=1, goal=None, max_steps=10).controller.request("turn-left")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")

@@ -89,25 +89,23 @@ def test_three_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
 
 
 def test_three_stacked_tunnels_may_turn_and_more_are_refused():
-    """The scenario takes a turn of a box a x 2 x 6, not of a x 2 x 8, nor a request after a
-    turn of three stacked (not tried)."""
-    Scenario.from_dict(
-        {
-            "world": {"shape": "box", "sides": [8, 2, 6]},
-            "control": [{"request": "turn-left", "at": 3}],
-        }
-    )
-    for sides, control, message in (
-        ([8, 2, 8], [("turn-left", 3)], "one to three high"),
-        ([8, 2, 6], [("turn-left", 3), ("reverse", 90)], "three stacked tunnels"),
-    ):
-        with pytest.raises(ValueError, match=message):
-            Scenario.from_dict(
-                {
-                    "world": {"shape": "box", "sides": sides},
-                    "control": [{"request": r, "at": at} for r, at in control],
-                }
-            )
+    """The scenario takes a turn of a box a x 2 x 6, and any request around it (a reversal after
+    it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py), not a turn of
+    a x 2 x 8."""
+    for control in ([("turn-left", 3)], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]):
+        Scenario.from_dict(
+            {
+                "world": {"shape": "box", "sides": [8, 2, 6]},
+                "control": [{"request": r, "at": at} for r, at in control],
+            }
+        )
+    with pytest.raises(ValueError, match="one to three high"):
+        Scenario.from_dict(
+            {
+                "world": {"shape": "box", "sides": [8, 2, 8]},
+                "control": [{"request": "turn-left", "at": 3}],
+            }
+        )
 
 
 def test_the_middle_level_asks_the_one_above_before_it_agrees():

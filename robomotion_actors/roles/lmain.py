@@ -20,7 +20,9 @@ The L-main owns its L-group's status and decisions:
   one above the next is ignored (the asker repeats), and the next one is acted
   on exactly once: the direction is reversed, frontend and backend swap (a
   backend becomes an alt-frontend, which takes the true-frontend status only
-  from an L-group behind it that has none), and the request goes on to the
+  from an L-group behind it that has none; an alt-frontend becomes a backend
+  with nothing behind it to check, which still comes apart only after the
+  L-groups above and to its right), and the request goes on to the
   L-mains ahead and behind through the question-reply layer.  The next count is
   accepted only once both have answered (or nobody is there);
 * CHANGE-DIRECTION (paper, 3.6 and 7.3; built, left and right, for a robot one tunnel wide and
@@ -288,6 +290,7 @@ class LMain(Role):
             ok = body[0] == 1
             if self.phase == B_CHECK_CHILD2 and face == self.side and ok:
                 self.phase = B_CHECK_SELF
+                self._tell_behind(ctx)
             elif self.phase == B_CHECK_CHILD1 and face == self.up and ok:
                 self.phase = B_CLEAR
         elif kind == o.BECOME_BACKEND:
@@ -339,8 +342,12 @@ class LMain(Role):
         elif status == o.ALT_FRONT and self.phase != F_REVERSED:
             # Nothing stands beyond a new alt-frontend (paper, Proposition 13): as
             # a backend it is clear behind at once; one not yet complete is taken
-            # apart as it is.
-            self.status = o.BACKEND_CLEAR
+            # apart as it is.  But not before the L-groups above and to the right
+            # have started (disassembly top-down, as for any backend): its
+            # L-children stay BACKEND, which the backend ahead of it cannot free
+            # (freed at once, an L-child-1 left its place, which read as "nobody
+            # above", and the level above, not yet reversed, ran 2 slices ahead).
+            self.status = o.BACKEND
             self.phase = B_CLEAR
             self.dirty = True
             self._init_children(ctx, present_only=not self.complete)
@@ -366,6 +373,16 @@ class LMain(Role):
             below = OPPOSITE[self.up]
             if not ctx.asking(below, o.ASM_READY):
                 ctx.ask(below, o.ASM_READY, (self.rev,))
+
+    def _tell_behind(self, ctx) -> None:
+        """Made a backend by a reversal, on the first check of the space behind itself: the
+        module there may be an L-main made by a late copy of this one's INIT-LMAIN of the old
+        direction, after it was told the reversal as a free module.  Told it once more, it
+        acts on what it missed (else it stays there, an alt-frontend of the old direction, and
+        this backend waits for the space to clear: soak seed 7, run 940)."""
+        behind = OPPOSITE[self.fwd]
+        if self.flags & o.RECHECK and ctx.touching(behind):
+            ctx.ask(behind, o.REVERSE_DIRECTION, (self.rev,))
 
     def _is_back(self) -> bool:
         return self.status == o.BACKEND or self.status == o.BACKEND_CLEAR
@@ -464,6 +481,7 @@ class LMain(Role):
         if phase == B_CHECK_CHILD2:
             if not ctx.touching(self.side):
                 self.phase = phase = B_CHECK_SELF
+                self._tell_behind(ctx)
             elif not ctx.asking(self.side, o.READY_TO_DIS):
                 ctx.ask(self.side, o.READY_TO_DIS)
         if phase == B_CHECK_SELF:

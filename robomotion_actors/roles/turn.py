@@ -90,10 +90,11 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
+So for every shape that turns (two by two and three stacked included) any request may follow a
+turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
+backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
-Not built yet (see docs/turns.md): more than three tunnels stacked or two side by side; any
-request after a turn of three stacked or of two by two tunnels, and a turn of those after a
-reversal.
+Not built yet (see docs/turns.md): more than three tunnels stacked or two side by side.
 """
 
 from __future__ import annotations

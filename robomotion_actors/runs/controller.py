@@ -78,33 +78,16 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
-    roles are built for: a turn of one tunnel wide and one to three high, or two wide and one
-    or two high; after a turn any request, and a turn after a reversal, for one wide and one
-    or two high or two wide and one high; two by two, a reversal after its turn and its turn
-    after a reversal, not a second turn; three stacked, one turn and nothing else.  The
-    scenario's check and the live controller's are both this one."""
-    if kind == REVERSE and not turns:
+    roles are built for: a reversal of any robot; a turn of one tunnel wide and one to three
+    high, or two wide and one or two high, and for those, after a turn or a reversal, any
+    request.  The scenario's check and the live controller's are both this one."""
+    if kind == REVERSE:
         return None
     one_wide, two_wide = lanes == 1, lanes == 2
-    square = two_wide and levels == 2
-    if kind != REVERSE and not ((one_wide and levels <= 3) or (two_wide and levels <= 2)):
+    if not ((one_wide and levels <= 3) or (two_wide and levels <= 2)):
         return (
             "turns are built for a robot one tunnel wide and one to three high, or two tunnels "
             "wide and one or two high, only"
-        )
-    steered = (one_wide and levels <= 2) or (two_wide and levels == 1)
-    if steered:
-        return None
-    if levels == 3 and (turns or reversals):
-        return (
-            ("a request after a turn" if turns else "a turn after a reversal")
-            + " is built for a robot one tunnel wide and one or two high, or two tunnels wide "
-            "and one or two high, only (three stacked tunnels turn once, with no other request)"
-        )
-    if turns and square and kind != REVERSE:
-        return (
-            "a second turn is built for a robot one tunnel wide and one or two high, or two "
-            "tunnels wide and one high, only"
         )
     return None
 

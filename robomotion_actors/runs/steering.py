@@ -44,6 +44,14 @@ front skew of at most 1, every leg done, every request acknowledged and, when th
 with a reversal, its last leg in at most 1.5 times the steps of the one before:
 
     python -m robomotion_actors.runs.steering --routes reverse-after-turn,u,s --boxes 8x4x2
+
+and how long a reversal asked during a turn is held (``--hold``: asked as soon as the turn is
+acknowledged, the L-mains hold it until the junction is gone; roles/turn.py ``holds_reverse``),
+on boxes ``--boxes``, seeds ``--first-seed`` .. ``--seeds``, the three models, drop 0 and 0.3,
+left and right: the steps from its first broadcast until an L-main first acts on it
+(``held``) and until it is acknowledged, and per box and drop the least, median and most:
+
+    python -m robomotion_actors.runs.steering --hold --boxes 8x2x2,8x4x4 --seeds 2
 """
 
 from __future__ import annotations
@@ -51,6 +59,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import statistics
 from typing import Any
 
 from ..physics.lattice import unpack
@@ -188,6 +197,52 @@ def turn_effect(
     }
 
 
+def reversal_hold(
+    sides: tuple[int, int, int],
+    *,
+    model: str = "serial",
+    seed: int = 1,
+    drop: float = 0.0,
+    turn: str = "turn-left",
+    at_distance: float = 2.0,
+    max_steps: int = 700,
+) -> dict[str, Any]:
+    """A turn at ``at_distance`` units and a reversal asked with it (the controller sends it
+    once the turn is acknowledged): the steps from the reversal's first broadcast until an
+    L-main first acts on it (``held``) and until it is acknowledged."""
+    first: list[int | None] = [None]
+    holder: list[Simulation] = []
+
+    def progress(t: int, distance: float) -> None:
+        if first[0] is None:
+            mods = holder[0].runtime.modules
+            if any(m.role.name == "lmain" and getattr(m.role, "rev", 0) >= 1 for m in mods):
+                first[0] = t
+
+    sim = Simulation(
+        box_layout(*sides),
+        model=model,
+        seed=seed,
+        goal=None,
+        max_steps=max_steps,
+        faults=Faults(drop=drop),
+        control=[(turn, None, at_distance), ("reverse", None, at_distance)],
+        progress=progress,
+    )
+    holder.append(sim)
+    m = asyncio.run(sim.run()).metrics
+    turned, reversed_ = m["control"]
+    sent = reversed_["first_sent"]
+    return {
+        "box": "x".join(map(str, sides)), "model": model, "seed": seed, "drop": drop,
+        "turn": turn, "turn_acknowledged": turned["acknowledged"], "reverse_sent": sent,
+        "held": None if sent is None or first[0] is None else first[0] - sent,
+        "acknowledged": None if reversed_["acknowledged"] is None or sent is None
+        else reversed_["acknowledged"] - sent,
+        "violations": m["violations"], "deadlock": bool(m["deadlock"]),
+    }  # fmt: skip
+
+
 EVERY_FAULT = Faults(drop=0.3, duplicate=0.1, delay_max=3, skip_turn=0.2, move_delay_max=3)
 SWEEP_FAULTS = {
     "none": (Faults(), 1.0),
@@ -320,7 +375,24 @@ def main() -> None:
     p.add_argument("--right", action="store_true", help="turn: a right turn instead")
     p.add_argument("--routes", default="", help="the routes sweep: families, comma-separated")
     p.add_argument("--boxes", default="8x2x2", help="routes: boxes, comma-separated (8x4x2)")
+    p.add_argument("--hold", action="store_true", help="how long a reversal during a turn waits")
     args = p.parse_args()
+    if args.hold:
+        for sides in (tuple(int(v) for v in b.split("x")) for b in args.boxes.split(",")):
+            for drop in (0.0, 0.3):
+                held = []
+                for seed in range(args.first_seed, args.seeds + 1):
+                    for model in MODELS:
+                        for turn in ("turn-left", "turn-right"):
+                            r = reversal_hold(sides, model=model, seed=seed, drop=drop, turn=turn)
+                            print(json.dumps(r), flush=True)
+                            if r["held"] is not None:
+                                held.append(r["held"])
+                summary = {"box": "x".join(map(str, sides)), "drop": drop, "runs": len(held)}
+                if held:
+                    summary.update(least=min(held), median=statistics.median(held), most=max(held))
+                print(json.dumps(summary), flush=True)
+        return
     if args.routes:
         counts = {"runs": 0, "failed": 0, "violations": 0, "deadlocks": 0}
         for family in args.routes.split(","):
