@@ -88,27 +88,28 @@ def test_three_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
         assert max(ends) - min(ends) <= 2, ys
 
 
-def test_three_or_more_stacked_tunnels_may_turn_and_nothing_after_it():
-    """The scenario takes a turn of a box a x 2 x 6 or a x 2 x 8 (tests/test_turns_grid.py),
-    not a request after a turn of three or more stacked (not tried)."""
-    for sides in ([8, 2, 6], [8, 2, 8]):
+def test_three_stacked_tunnels_may_turn_and_four_turn_once():
+    """The scenario takes a turn of a box a x 2 x 6, and any request around it (a reversal after
+    it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py); a turn of
+    a x 2 x 8 (tests/test_turns_grid.py), not a request after it (not tried)."""
+    for sides, control in (
+        ([8, 2, 6], [("turn-left", 3)]),
+        ([8, 2, 6], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]),
+        ([8, 2, 8], [("turn-left", 3)]),
+    ):
         Scenario.from_dict(
             {
                 "world": {"shape": "box", "sides": sides},
-                "control": [{"request": "turn-left", "at": 3}],
+                "control": [{"request": r, "at": at} for r, at in control],
             }
         )
-    for sides, control, message in (
-        ([8, 2, 8], [("turn-left", 3), ("reverse", 90)], "three or more stacked"),
-        ([8, 2, 6], [("turn-left", 3), ("reverse", 90)], "three or more stacked"),
-    ):
-        with pytest.raises(ValueError, match=message):
-            Scenario.from_dict(
-                {
-                    "world": {"shape": "box", "sides": sides},
-                    "control": [{"request": r, "at": at} for r, at in control],
-                }
-            )
+    with pytest.raises(ValueError, match="larger robots turn once"):
+        Scenario.from_dict(
+            {
+                "world": {"shape": "box", "sides": [8, 2, 8]},
+                "control": [{"request": r, "at": at} for r, at in (("turn-left", 3), ("reverse", 90))],
+            }
+        )
 
 
 def test_the_middle_level_asks_the_one_above_before_it_agrees():

@@ -101,10 +101,13 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
+So for every shape that turns (two by two and three stacked included) any request may follow a
+turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
+backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
 Not built yet (see docs/turns.md): more than four tunnels side by side (the tentative count's
-bits); any request after a turn of three or more stacked or side by side or of a grid larger than
-two by two, and a turn of those after a reversal; a second turn of two by two tunnels.
+bits) or stacked; any request after a turn of a robot larger than one tunnel wide and three high
+or two wide and two high, and a turn of those after a reversal.
 """
 
 from __future__ import annotations
