@@ -257,21 +257,21 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ({"world": {"size": 10}, "control": [{"request": "turn-left", "at": 3}]}, "four tunnels"),
         (
             {
-                "world": {"shape": "box", "sides": [8, 2, 10]},
+                "world": {"shape": "box", "sides": [8, 2, 20]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "four high",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 10, 2]},
+                "world": {"shape": "box", "sides": [8, 20, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "four tunnels wide",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 10]},
+                "world": {"shape": "box", "sides": [8, 4, 12]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "four tunnels wide and four high",
@@ -279,13 +279,13 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
     ],
     ids=[
         "cube",
-        "five-stacked",
-        "five-side-by-side",
-        "two-by-two",
+        "ten-stacked",
+        "ten-side-by-side",
+        "two-by-six",
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot of up to four by four tunnels (what may come before or after
+    """Turns are built for a robot of up to five by four tunnels (what may come before or after
     them: tests/test_turn_after_reversal.py and the others): anything else is a one-line
     ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:

@@ -18,6 +18,7 @@ import pytest
 from test_roles import FakeContext
 from test_turns_wideN import IDS, MODELS, TURNS, check_turned, turned_route
 
+from protocols import codec
 from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ
 from robomotion_actors.roles import LMain, turn
 from robomotion_actors.roles import orders as o
@@ -68,7 +69,7 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
 def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_nothing_after_them():
     """The scenario takes a turn of the cube of side 8 and of a box a x 6 x 4, but no request
     after it (not tried, or, the cube's reversal after its turn, not clean: docs/turns.md), nor a
-    turn of a robot five tunnels wide."""
+    turn of the cube of side 10 (five by five tunnels)."""
     for world in ({"size": 8}, {"shape": "box", "sides": [8, 6, 4]}):
         for control in (
             [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
@@ -80,6 +81,19 @@ def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_nothing_after_them
                 Scenario.from_dict({"world": world, "control": control})
     with pytest.raises(ValueError, match="up to four tunnels wide and four high"):
         Scenario.from_dict({"world": {"size": 10}, "control": [{"request": "turn-right", "at": 3}]})
+
+
+def test_turns_of_five_by_four_and_lines_of_eight_are_accepted_not_the_cube_of_side_10():
+    """Beyond four by four the scenario takes what the sweeps ran clean (five by four, four by
+    five, one tunnel high or wide and up to eight the other way), not five by five (the cube of
+    side 10: its prep outlasted the watchdog once in 24 runs, docs/turns.md) nor nine in a
+    line."""
+    turn_at = [{"request": "turn-left", "at": 3}]
+    for sides in ([8, 10, 2], [8, 2, 10], [8, 10, 8], [8, 8, 10], [8, 16, 2], [8, 2, 16]):
+        Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
+    for sides in ([8, 10, 10], [8, 12, 6], [8, 18, 2], [8, 2, 18]):
+        with pytest.raises(ValueError, match="five by four or four by five"):
+            Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
 
 
 # -- the prep, one message at a time (left turn: facing +x with +z up, left is +y; the outer
@@ -128,3 +142,49 @@ def test_a_grid_prep_holds_the_front_one_slice_before_its_turning_slice():
     assert not any(k == o.STOP_BEING_FRONTEND for _, k, _ in ctx.asked)
     late = LMain(PX, PY, PZ, o.ALT_FRONT, o.initial_flags(o.HAS_BELOW), True)
     assert late.on_question(ctx, NX, o.JUNCTION, (turn.J_GPREP, 0, 1, o.LEFT, 0)) == (0,)
+
+
+# -- five or more side by side or stacked ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("sides", [(8, 10, 2), (8, 2, 10)], ids=["5x1", "1x5"])
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "faults"), MODELS, ids=IDS)
+def test_five_tunnels_side_by_side_or_five_stacked_turn_and_travel_on_aligned(
+    model, faults, kind, leg, sides, tmp_path
+):
+    """Boxes 8 x 10 x 2 (lane 4's countdown 8: more than the three bits the tentative count had)
+    and 8 x 2 x 10: lane ``k`` turns ``2 k`` slices after the decider, the five levels of a
+    column at one slice, and afterwards every tunnel in its own cross-section of the new frame,
+    their ends along the new axis at most three rows apart (as the cube of side 8's: lane 4's
+    new section began eight rows further back than lane 0's; with drop 0.3 its back, serial,
+    right, seed 1, was still three rows behind)."""
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run, ends=3)
+
+
+def test_a_grid_prep_carries_a_countdown_of_a_lane_far_inside():
+    """Lane 4 (five side by side) is asked J_GPREP 8 by lane 3; lane 3, asked 6, asks the lane
+    inside it 8 (before: a no, the count did not fit).  At a true-frontend a countdown of 61
+    (lane 31, the 32nd) is held as its tentative count and handed on in INIT-LMAIN one slice
+    on."""
+    main = LMain(PX, PY, PZ, o.MIDDLE, o.initial_flags(o.HAS_LEFT | o.HAS_RIGHT), True)
+    ctx = FakeContext(touching=(PX, NX, PY, NY, PZ))
+    assert main.on_question(ctx, PY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0)) is None
+    assert ctx.asked == [(NY, o.JUNCTION, (turn.J_GPREP, 8, 1, o.LEFT, 0))]
+    main.on_reply(ctx, NY, o.JUNCTION, (1,))
+    ctx.asked.clear()
+    assert main.on_question(ctx, PY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0)) is None
+    assert ctx.asked == [(PX, o.JUNCTION, (turn.J_GPREP, 5, 1, o.LEFT, 0))]
+    front = LMain(PX, PY, PZ, o.TRUE_FRONT, o.initial_flags(o.HAS_RIGHT), True)
+    ctx = FakeContext(touching=(NX, PY, PZ))
+    assert front.on_question(ctx, NX, o.JUNCTION, (turn.J_GPREP, 61, 1, o.LEFT, 0)) == (1,)
+    assert front.pending == (1, o.LEFT) and turn.gtent_k(front) == 61
+    # INIT-LMAIN hands it on as a body int of its own (the wire's are 32 bits, the flags wider).
+    handed, count = turn.side_on(front), turn.gtent_on(front)
+    assert count == 61 and 0 <= handed < 1 << 31
+    question = (1, o.INIT_LMAIN, 7, (PX, PY, PZ, o.HAS_RIGHT, 0, 0, 1, o.LEFT, handed, count))
+    assert codec.decode(codec.encode(question)) == question  # (the wire takes it)
+    flags = turn.with_gtent(o.initial_flags(o.HAS_RIGHT) | handed, count)
+    after = LMain(PX, PY, PZ, o.ALT_FRONT, flags, True)
+    assert turn.gtent_k(after) == 60 and turn.side_k(after) < 0 and turn.tent_k(after) < 0

@@ -81,6 +81,10 @@ class Free(Role):
             flags = o.initial_flags(neighbours)
             if len(body) > 8:
                 flags |= body[8]  # a side-by-side turn's countdown (roles/turn.py)
+            if len(body) > 9 and body[9]:
+                from .turn import with_gtent
+
+                flags = with_gtent(flags, body[9])  # a grid's tentative count (roles/turn.py)
             main = LMain(fwd, side, up, o.ALT_FRONT, flags, rev=rev)
             if len(body) > 5:
                 main.turn = body[5]  # the turns (CHANGE-DIRECTION) acted on before it

@@ -422,11 +422,11 @@ class LMain(Role):
                     body = (*body, self.turn, *(self.pending or ()))
                     # (side by side, or two by two's tentative count: roles/turn.py)
                     if self.pending and (
-                        self.flags >> 11 & 3 or self.flags >> 24 & 3 or self.flags >> 28 & 7
+                        self.flags >> 11 & 3 or self.flags >> 24 & 3 or self.flags >> 41 & 255
                     ):
-                        from .turn import side_on
+                        from .turn import gtent_on, side_on
 
-                        body = (*body, side_on(self))
+                        body = (*body, side_on(self), gtent_on(self))
                 ctx.ask(self.fwd, o.INIT_LMAIN, body)
                 self.phase = F_ASKED
         elif status == o.ALT_FRONT:

@@ -77,15 +77,15 @@ it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only o
 level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
 held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
 
-Three or four side by side and grids of up to four by four (the cube of side 8): lane ``k``
-from the outer one turns ``2 k`` slices on.  A middle lane is both: told its countdown by the
-lane outside it, its ``Y`` tells the lane inside it (J_SIDE, :func:`tell_inward`) before it takes
-the front.  Before anyone is committed everyone is asked: a tunnel asked or told from the side
-that has a tunnel inside it asks that one first (J_GPREP, :func:`prep_across`, :func:`grid_prep`,
-which holds the front with a tentative count as the J_SIDE prep does), and a middle level of the
-outer column asks the level above it (J_LPREP, and J_LEVEL then) before it answers.  In the new
-frame a middle lane's junction waits for the J_GONE of the lane inside it and sends its own to
-the lane outside it, and its rows have neighbours on both sides.
+Three or more side by side and grids (the cube of side 8, four by four; five by four): lane ``k``
+from the outer one turns ``2 k`` slices on (its counts in fields of eight bits).  A middle lane is
+both: told its countdown by the lane outside it, its ``Y`` tells the lane inside it (J_SIDE,
+:func:`tell_inward`) before it takes the front.  Before anyone is committed everyone is asked: a
+tunnel asked or told from the side that has a tunnel inside it asks that one first (J_GPREP,
+:func:`prep_across`, :func:`grid_prep`, which holds the front with a tentative count as the J_SIDE
+prep does), and a middle level of the outer column asks the level above it (J_LPREP, and J_LEVEL
+then) before it answers.  In the new frame a middle lane's junction waits for the J_GONE of the lane
+inside it and sends its own to the lane outside it, and its rows have neighbours on both sides.
 
 A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
 old section and by the junction while it takes the old section in (:func:`holds_reverse`): in
@@ -102,9 +102,10 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
 
-Not built yet (see docs/turns.md): more than four tunnels side by side (the tentative count's
-bits); any request after a turn of three or more stacked or side by side or of a grid larger than
-two by two, and a turn of those after a reversal; a second turn of two by two tunnels.
+Not built yet (see docs/turns.md): a turn of five by five tunnels and more (the cube of side 10: its
+prep, level after level, can outlast the watchdog; refused by the scenario); any request after a
+turn of three or more stacked or side by side or of a grid larger than two by two, and a turn of
+those after a reversal; a second turn of two by two tunnels.
 """
 
 from __future__ import annotations
@@ -1123,9 +1124,8 @@ def side_on(m) -> int:
     """Flags for INIT-LMAIN from the true-frontend ``m``: the countdown, one slice on."""
     if m.pending is None:
         return 0
-    k, t, g = side_k(m), tent_k(m), gtent_k(m)
-    flags = (k << _SIDE_K if k >= 1 else 0) | (t << _TENT if t >= 1 and k < 0 else 0)
-    return flags | (g << _GTENT if g >= 1 and k < 0 else 0)
+    k, t = side_k(m), tent_k(m)
+    return (k << _SIDE_K if k >= 1 else 0) | (t << _TENT if t >= 1 and k < 0 else 0)
 
 
 def _side_state(m, shift: int) -> int:
@@ -1610,18 +1610,35 @@ J_GPREP = 19  # (J_GPREP, k, count, turn, rev): a prep across, from a tunnel tol
 # tentative count, handed on in INIT-LMAIN, keeps its alt-frontend one slice before the turning
 # slice); (0,): no.  Nothing is committed by it; a tunnel with another inside it asks that one
 # (``k + 2``) before it answers.
-_GTENT = 28  # L-main flags, 3 bits: k + 1 of the tentative count a J_GPREP found (1 holds)
 _GPA = 31  # L-main flags, 2 bits: its J_GPREP passed on along its tunnel (1 asked, 2 yes, 3 no)
-_GPA_KEY = 33  # L-main flags, 3 bits: k + 1 of that J_GPREP (a later decision's is another)
 _GPL = 36  # L-main flags, 2 bits: its J_GPREP across to the tunnel inside it (1, 2, 3)
 _GPL_FACE = 1 << 38  # L-main flags: that one asked on ``side`` (else on ``-side``)
 _LUP = 39  # L-main flags, 2 bits: a middle level's J_LPREP passed on to the level above
 _GP_OUT, _GP_IN = 44, 46  # L-child-2 ``relaying`` bits: a relayed J_GPREP, each way
+# Counts of lane ``k`` (``2 k`` slices on) in fields of 8 bits, above every other flag (bits 28
+# to 30 and 33 to 35 free): up to 128 tunnels side by side.  INIT-LMAIN sends the tentative
+# count as a body int of its own (:func:`gtent_on`): a body int is 32 bits, the flags are not.
+_GK_BITS = 255
+_GTENT = 41  # L-main flags, 8 bits: k + 1 of the tentative count a J_GPREP found (1 holds)
+_GPA_KEY = 49  # L-main flags, 8 bits: k + 1 of its J_GPREP passed on (a later decision's: another)
 
 
 def gtent_k(m) -> int:
     """The tentative count a J_GPREP left with ``m`` (-1: none)."""
-    return (m.flags >> _GTENT & 7) - 1
+    return (m.flags >> _GTENT & _GK_BITS) - 1
+
+
+def gtent_on(m) -> int:
+    """INIT-LMAIN's second count from the true-frontend ``m``: the tentative count a J_GPREP
+    left, one slice on (0: none).  Sent as a body int of its own: the flags it lives in are
+    wider than the wire's 32-bit ints (:func:`with_gtent` puts it back)."""
+    g = gtent_k(m)
+    return g if m.pending is not None and g >= 1 and side_k(m) < 0 else 0
+
+
+def with_gtent(flags: int, g: int) -> int:
+    """A new L-main's flags with the count :func:`gtent_on` handed on."""
+    return flags | g << _GTENT if 1 <= g <= _GK_BITS else flags
 
 
 def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4):
@@ -1639,7 +1656,7 @@ def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4):
         return (0,)
     face = m.side if inner == o.HAS_RIGHT else OPPOSITE[m.side]
     if state == 0 or not ctx.asking(face, o.JUNCTION):
-        if k + 1 > 7:
+        if k + 1 > _GK_BITS:
             return (0,)  # (more lanes than the tentative count's bits hold)
         ctx.ask(face, o.JUNCTION, (J_GPREP, k, count, turn, m.rev))
         _set_bits(m, _GPL, 1)
@@ -1666,11 +1683,11 @@ def grid_prep(m: LMain, ctx, face: int, body: tuple):
     if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
         return None  # the L-main ahead is being made: asked once it is
     if ahead and k >= 1:
-        state = _side_state(m, _GPA) if (m.flags >> _GPA_KEY & 7) == k + 1 else 0
+        state = _side_state(m, _GPA) if (m.flags >> _GPA_KEY & _GK_BITS) == k + 1 else 0
         if state == 0 or (state == 1 and not ctx.asking(m.fwd, o.JUNCTION)):
             ctx.ask(m.fwd, o.JUNCTION, (J_GPREP, k - 1, count, turn, rev))
             _set_bits(m, _GPA, 1)
-            m.flags = m.flags & ~(7 << _GPA_KEY) | (k + 1) << _GPA_KEY
+            m.flags = m.flags & ~(_GK_BITS << _GPA_KEY) | (k + 1) << _GPA_KEY
             return None
         if state == 1:
             return None
@@ -1680,12 +1697,12 @@ def grid_prep(m: LMain, ctx, face: int, body: tuple):
             return (0,)
     elif status != o.TRUE_FRONT or k < 2:
         return (0,)
-    if k + 1 > 7:
+    if k + 1 > _GK_BITS:
         return (0,)
     if m.pending is None:
         m.pending = (count, turn)
     if side_k(m) < 0:
-        m.flags = m.flags & ~(7 << _GTENT) | (k + 1) << _GTENT
+        m.flags = m.flags & ~(_GK_BITS << _GTENT) | (k + 1) << _GTENT
     ctx.stay_awake()
     return (1,)
 

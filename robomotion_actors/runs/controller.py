@@ -75,21 +75,39 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
     return (y // 2, z // 2)
 
 
+LINE_TUNNELS = 8  # one tunnel high or wide: at most this many the other way
+
+
+def turn_built(lanes: int, levels: int) -> bool:
+    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Up to four by
+    four, five by four and four by five (8 x 10 x 8, 8 x 8 x 10), and a line of up to eight one
+    tunnel high or wide: what the sweeps ran clean (docs/turns.md, "Five or more side by side or
+    stacked").  Not the cube of side 10 (five by five): its prep, asked level after level with
+    nothing moving, outlasted the watchdog's 200 idle steps once in 24 runs."""
+    if lanes == 1 or levels == 1:
+        return max(lanes, levels) <= LINE_TUNNELS
+    return lanes <= 5 and levels <= 5 and lanes * levels <= 20
+
+
 def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
-    stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
-    roles are built for: a turn of a robot of up to four tunnels side by side and up to four
-    stacked (the cube of side 8 is four by four); after a turn any request, and a turn after a
-    reversal, for one wide and one or two high or two wide and one high; two by two, a reversal
-    after its turn and its turn after a reversal, not a second turn; the other shapes (three or
-    more stacked or side by side), one turn and nothing else.  The scenario's check and the live
-    controller's are both this one."""
+    stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can). What the roles
+    are built for: a turn of a robot of up to four tunnels side by side and up to four stacked
+    (the cube of side 8 is four by four), or a little more (:func:`turn_built`); after a turn
+    any request, and a turn after a reversal, for one wide and one or two high or two wide and
+    one high; two by two, a reversal after its turn and its turn after a reversal, not a second
+    turn; the other shapes (three or more stacked or side by side), one turn and nothing else.
+    The scenario's check and the live controller's are both this one."""
     if kind == REVERSE and not turns:
         return None
     one_wide, two_wide = lanes == 1, lanes == 2
     square = two_wide and levels == 2
-    if kind != REVERSE and not (lanes <= 4 and levels <= 4):
-        return "turns are built for a robot of up to four tunnels wide and four high, only"
+    if kind != REVERSE and not turn_built(lanes, levels):
+        return (
+            "turns are built for a robot of up to four tunnels wide and four high, five by four "
+            f"or four by five, or one tunnel high or wide and up to {LINE_TUNNELS} the other way, "
+            "only"
+        )
     steered = (one_wide and levels <= 2) or (two_wide and levels == 1)
     if steered:
         return None
