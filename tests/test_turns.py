@@ -257,21 +257,21 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
         ({"world": {"size": 10}, "control": [{"request": "turn-left", "at": 3}]}, "four tunnels"),
         (
             {
-                "world": {"shape": "box", "sides": [8, 2, 10]},
+                "world": {"shape": "box", "sides": [8, 2, 20]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "four high",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 10, 2]},
+                "world": {"shape": "box", "sides": [8, 20, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "four tunnels wide",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 10]},
+                "world": {"shape": "box", "sides": [8, 4, 12]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
             "four tunnels wide and four high",
@@ -279,13 +279,13 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
     ],
     ids=[
         "cube",
-        "five-stacked",
-        "five-side-by-side",
-        "two-by-two",
+        "ten-stacked",
+        "ten-side-by-side",
+        "two-by-six",
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot of up to four by four tunnels (what may come before or after
+    """Turns are built for a robot of up to five by four tunnels (what may come before or after
     them: tests/test_turn_after_reversal.py and the others): anything else is a one-line
     ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
@@ -423,7 +423,7 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
     tunnels (tests/test_steer_around_turns.py); four stacked turn once, with no other request,
-    and five stacked are refused a turn, in one line."""
+    and ten stacked are refused a turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -459,7 +459,7 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
         stacked.request("turn-left")
     with pytest.raises(ControlError, match="up to four tunnels wide and four high"):
-        Simulation(box(8, 2, 10), seed=1, goal=None, max_steps=10).controller.request("turn-left")
+        Simulation(box(8, 2, 20), seed=1, goal=None, max_steps=10).controller.request("turn-left")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")
