@@ -134,8 +134,9 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
 
 def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
-    box a x 4 x 4 (tests/test_steer_around_turns.py runs them), and refuses, in one line, a turn
-    of a box a x 4 x 6; the controller likewise, live."""
+    box a x 4 x 4 (tests/test_steer_around_turns.py runs them); of a box a x 4 x 6 a turn
+    (tests/test_turns_grid.py) and nothing after it, refused in one line; the controller
+    likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
 
@@ -148,11 +149,16 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     ):
         control = [{"request": r, "at": 3 + 10 * i} for i, r in enumerate(requests)]
         Scenario.from_dict({**world, "control": control})
+    taller = {"world": {"shape": "box", "sides": [8, 4, 6]}}
+    Scenario.from_dict({**taller, "control": [{"request": "turn-left", "at": 3}]})
     with pytest.raises(ValueError, match="one or two high, only"):
         Scenario.from_dict(
             {
-                "world": {"shape": "box", "sides": [8, 4, 6]},
-                "control": [{"request": "turn-left", "at": 3}],
+                **taller,
+                "control": [
+                    {"request": "turn-left", "at": 3},
+                    {"request": "reverse", "at": 90},
+                ],
             }
         )
     ctl = Simulation(box(8, 4, 4), seed=1, goal=None, max_steps=10).controller
@@ -160,5 +166,7 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     for kind in kinds:
         ctl.request(kind)
     assert [r["request"] for r in ctl.records()] == kinds
+    tall = Simulation(box(8, 4, 6), seed=1, goal=None, max_steps=10).controller
+    tall.request("turn-left")
     with pytest.raises(ControlError, match="one or two high, only"):
-        Simulation(box(8, 4, 6), seed=1, goal=None, max_steps=10).controller.request("turn-left")
+        tall.request("reverse")
