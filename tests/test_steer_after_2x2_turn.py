@@ -135,7 +135,7 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
 def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
     box a x 4 x 4 (tests/test_steer_around_turns.py runs them); of a box a x 4 x 6 a turn
-    (tests/test_turns_grid.py) and nothing after it, refused in one line; the controller
+    (tests/test_turns_grid.py) and one reversal after it, not a second turn (one line); the controller
     likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
@@ -157,7 +157,7 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
                 **taller,
                 "control": [
                     {"request": "turn-left", "at": 3},
-                    {"request": "reverse", "at": 90},
+                    {"request": "turn-right", "at": 90},
                 ],
             }
         )
@@ -168,5 +168,6 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     assert [r["request"] for r in ctl.records()] == kinds
     tall = Simulation(box(8, 4, 6), seed=1, goal=None, max_steps=10).controller
     tall.request("turn-left")
+    tall.request("reverse")  # one reversal after the turn, up to four by four
     with pytest.raises(ControlError, match="one or two high, only"):
-        tall.request("reverse")
+        tall.request("turn-left")

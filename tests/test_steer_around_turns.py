@@ -216,3 +216,30 @@ def test_a_backend_made_by_a_reversal_tells_an_l_main_behind_it_the_reversal():
     stale = LMain(PX, PY, PZ, o.ALT_FRONT, o.initial_flags(0), rev=0)
     assert stale.on_question(FakeContext(touching=(NX,)), NX, o.REVERSE_DIRECTION, (1,)) == ()
     assert (stale.rev, stale.fwd, stale.status) == (1, NX, o.BACKEND)
+
+
+# Up to four by four tunnels, one reversal after the turn (sweep: --routes reverse-after-turn
+# --boxes 8x6x2,8x2x8,8x6x4,8x8x2,8x4x6,8x8x4,8x8x8 --seeds 5, 420 runs clean).
+GRID_REVERSED = [
+    ((8, 6, 4), "serial", 0.3),
+    ((8, 6, 4), "synchronous", 0.3),
+    ((8, 6, 4), "asynchronous", 0.3),
+    ((8, 8, 8), "serial", 0.0),
+    ((8, 8, 8), "synchronous", 0.3),
+    ((8, 8, 8), "asynchronous", 0.3),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("turn", TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(
+    ("sides", "model", "drop"),
+    GRID_REVERSED,
+    ids=[f"{'x'.join(map(str, b))}-{m}-drop-{d}" for b, m, d in GRID_REVERSED],
+)
+def test_a_grid_of_tunnels_reverses_after_its_turn(sides, model, drop, turn, tmp_path):
+    """Box 8 x 6 x 4 and the cube of side 8 (four by four tunnels): +x 3, the turn after 2
+    units, 4 along the new axis, reversed after 7 units in all, 4 back along it: clean, the way
+    back in at most 1.5 times the steps of the way out (``route``)."""
+    m = route("reverse-after-turn", sides, model, drop, turn, tmp_path)
+    assert [c["request"] for c in m["control"]] == [turn, "reverse"]

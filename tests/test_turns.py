@@ -422,7 +422,7 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two turns
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
-    tunnels (tests/test_steer_around_turns.py); four stacked turn once, with no other request,
+    tunnels (tests/test_steer_around_turns.py); four stacked turn once and reverse once after it,
     and ten stacked are refused a turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
@@ -449,11 +449,13 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
                     "control": [{"request": r, "at": 5 + 10 * i} for i, r in enumerate(control)],
                 }
             )
-    # four stacked turn (tests/test_turns_grid.py), once, with no other request
+    # four stacked turn (tests/test_turns_grid.py), reverse once after it, and nothing else
     stacked = Simulation(box(8, 2, 8), seed=1, goal=None, max_steps=10).controller
     stacked.request("turn-left")
-    with pytest.raises(ControlError, match="a request after a turn is built"):
-        stacked.request("reverse")
+    stacked.request("reverse")
+    for kind in ("reverse", "turn-left"):
+        with pytest.raises(ControlError, match="a request after a turn is built"):
+            stacked.request(kind)
     stacked = Simulation(box(8, 2, 8), seed=1, goal=None, max_steps=10).controller
     stacked.request("reverse")
     with pytest.raises(ControlError, match="a turn after a reversal is built"):

@@ -66,19 +66,26 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
     check_turned(sides, kind, *run, ends=3)
 
 
-def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_nothing_after_them():
-    """The scenario takes a turn of the cube of side 8 and of a box a x 6 x 4, but no request
-    after it (not tried, or, the cube's reversal after its turn, not clean: docs/turns.md), nor a
-    turn of the cube of side 10 (five by five tunnels)."""
+def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_one_reversal_after_them():
+    """The scenario takes a turn of the cube of side 8 and of a box a x 6 x 4, and one reversal
+    after it (tests/test_steer_around_turns.py runs it), but no other request after it (not
+    tried), nor a turn of the cube of side 10 (five by five tunnels); five by four turns, with
+    nothing after it."""
+    turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     for world in ({"size": 8}, {"shape": "box", "sides": [8, 6, 4]}):
+        Scenario.from_dict({"world": world, "control": [turn, reverse]})
         for control in (
-            [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
-            [{"request": "turn-left", "at": 3}, {"request": "turn-right", "at": 90}],
+            [turn, {"request": "turn-right", "at": 90}],
+            [turn, reverse, {"request": "reverse", "at": 120}],
             [{"request": "reverse", "at": 3}, {"request": "turn-left", "at": 90}],
         ):
             Scenario.from_dict({"world": world, "control": control[:1]})
             with pytest.raises(ValueError, match="is built for"):
                 Scenario.from_dict({"world": world, "control": control})
+    five = {"shape": "box", "sides": [8, 10, 8]}
+    Scenario.from_dict({"world": five, "control": [turn]})
+    with pytest.raises(ValueError, match="is built for"):
+        Scenario.from_dict({"world": five, "control": [turn, reverse]})
     with pytest.raises(ValueError, match="up to four tunnels wide and four high"):
         Scenario.from_dict({"world": {"size": 10}, "control": [{"request": "turn-right", "at": 3}]})
 

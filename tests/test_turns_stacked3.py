@@ -91,11 +91,13 @@ def test_three_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
 def test_three_stacked_tunnels_may_turn_and_four_turn_once():
     """The scenario takes a turn of a box a x 2 x 6, and any request around it (a reversal after
     it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py); a turn of
-    a x 2 x 8 (tests/test_turns_grid.py), not a request after it (not tried)."""
+    a x 2 x 8 (tests/test_turns_grid.py) and one reversal after it, not a second turn (not
+    tried)."""
     for sides, control in (
         ([8, 2, 6], [("turn-left", 3)]),
         ([8, 2, 6], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]),
         ([8, 2, 8], [("turn-left", 3)]),
+        ([8, 2, 8], [("turn-left", 3), ("reverse", 90)]),
     ):
         Scenario.from_dict(
             {
@@ -107,7 +109,9 @@ def test_three_stacked_tunnels_may_turn_and_four_turn_once():
         Scenario.from_dict(
             {
                 "world": {"shape": "box", "sides": [8, 2, 8]},
-                "control": [{"request": r, "at": at} for r, at in (("turn-left", 3), ("reverse", 90))],
+                "control": [
+                    {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
+                ],
             }
         )
 

@@ -107,8 +107,8 @@ backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked t
 
 Not built yet (see docs/turns.md): a turn of five by five tunnels and more (the cube of side 10: its
 prep, level after level, can outlast the watchdog; refused by the scenario); any request after a
-turn of a robot larger than one tunnel wide and three high or two wide and two high, and a turn
-of those after a reversal.
+turn of a robot larger than one tunnel wide and three high or two wide and two high but one
+reversal (up to four by four), and a turn of those after a reversal.
 """
 
 from __future__ import annotations

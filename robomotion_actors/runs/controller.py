@@ -96,7 +96,7 @@ def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: 
     side and up to four stacked (the cube of side 8 is four by four), or a little more
     (:func:`turn_built`); after a turn any request, and a turn after a reversal, for one tunnel
     wide and one to three high or two wide and one or two high; the larger shapes turn once, with
-    no other request.  The scenario's check and the live controller's are both this one."""
+    no other request but, up to four by four, one reversal after the turn.  The scenario's check and the live controller's are both this one."""
     if kind == REVERSE and not turns:
         return None
     one_wide, two_wide = lanes == 1, lanes == 2
@@ -108,11 +108,14 @@ def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: 
         )
     if (one_wide and levels <= 3) or (two_wide and levels <= 2):
         return None
+    if kind == REVERSE and turns == 1 and not reversals and lanes <= 4 and levels <= 4:
+        return None  # up to four by four, the cube of side 8 among them: one reversal after it
     if turns or reversals:
         return (
             ("a request after a turn" if turns else "a turn after a reversal")
             + " is built for a robot one tunnel wide and one to three high, or two tunnels wide "
-            "and one or two high, only (larger robots turn once, with no other request)"
+            "and one or two high, only (larger robots turn once, with no other request but, up "
+            "to four by four, one reversal after the turn)"
         )
     return None
 
