@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 
 import pytest
+from matrix import DROP_IDS, DROPS
 
 from robomotion_actors.checks.replay import verify_trace
 from robomotion_actors.physics.lattice import unpack
@@ -23,15 +24,7 @@ from robomotion_actors.roles import LMain
 from robomotion_actors.runs.controller import ControlError
 from robomotion_actors.runs.scenario import Scenario
 
-MODELS = [
-    ("serial", 0.0),
-    ("serial", 0.3),
-    ("synchronous", 0.0),
-    ("synchronous", 0.3),
-    ("asynchronous", 0.0),
-    ("asynchronous", 0.3),
-]
-IDS = [f"{m}-drop-{d}" if d else m for m, d in MODELS]
+MODELS, IDS = DROPS, DROP_IDS
 
 
 def square_run(model: str, drop: float, route: list, control: list, tmp_path):
@@ -135,8 +128,8 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
 def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
     box a x 4 x 4 (tests/test_steer_around_turns.py runs them); of a box a x 4 x 6 a turn
-    (tests/test_turns_grid.py) and one reversal after it, not a second turn (one line); the controller
-    likewise, live."""
+    (tests/test_turns_grid.py) and one reversal after it, not a second turn (one line); the
+    controller likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
 

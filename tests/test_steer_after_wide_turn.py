@@ -20,6 +20,7 @@ import asyncio
 from pathlib import Path
 
 import pytest
+from matrix import DROP_IDS, DROPS
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
@@ -34,15 +35,7 @@ from robomotion_actors.runs.sim import Simulation
 from robomotion_actors.transport import Faults
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-MODELS = [
-    ("serial", 0.0),
-    ("serial", 0.3),
-    ("synchronous", 0.0),
-    ("synchronous", 0.3),
-    ("asynchronous", 0.0),
-    ("asynchronous", 0.3),
-]
-IDS = [f"{m}-drop-{d}" if d else m for m, d in MODELS]
+MODELS, IDS = DROPS, DROP_IDS
 TURNS = [("turn-left", "+y", "-y"), ("turn-right", "-y", "+y")]
 
 

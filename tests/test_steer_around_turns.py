@@ -22,6 +22,7 @@ from __future__ import annotations
 import asyncio
 
 import pytest
+from matrix import DROP_IDS, DROPS
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
@@ -36,15 +37,7 @@ from robomotion_actors.runs.sim import Simulation
 from robomotion_actors.runs.steering import reversal_hold, route_plan
 from robomotion_actors.transport import Faults
 
-MODELS = [
-    ("serial", 0.0),
-    ("serial", 0.3),
-    ("synchronous", 0.0),
-    ("synchronous", 0.3),
-    ("asynchronous", 0.0),
-    ("asynchronous", 0.3),
-]
-IDS = [f"{m}-drop-{d}" if d else m for m, d in MODELS]
+MODELS, IDS = DROPS, DROP_IDS
 TURNS = ["turn-left", "turn-right"]
 
 

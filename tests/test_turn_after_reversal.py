@@ -13,6 +13,7 @@ import asyncio
 from pathlib import Path
 
 import pytest
+from matrix import DROP_IDS, DROPS
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
@@ -22,15 +23,7 @@ from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.scenario import Scenario, load_scenario
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-MODELS = [
-    ("serial", 0.0),
-    ("serial", 0.3),
-    ("synchronous", 0.0),
-    ("synchronous", 0.3),
-    ("asynchronous", 0.0),
-    ("asynchronous", 0.3),
-]
-IDS = [f"{m}-drop-{d}" if d else m for m, d in MODELS]
+MODELS, IDS = DROPS, DROP_IDS
 # Facing -x (reversed) with +z up: left is -y, right is +y.
 TURNS = [("turn-left", "-y", "+y"), ("turn-right", "+y", "-y")]
 BOXES = [(8, 2, 2), (8, 2, 4), (8, 4, 2)]

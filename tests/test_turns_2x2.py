@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 
 import pytest
+from matrix import FAULT_IDS, FAULTS, LEFT_RIGHT, MORE_FAULT_IDS, MORE_FAULTS
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
@@ -26,19 +27,8 @@ from robomotion_actors.runs.controller import ControlError, Controller, TunnelOf
 from robomotion_actors.runs.scenario import Scenario
 from robomotion_actors.transport import Faults
 
-MODELS = [
-    ("serial", {}),
-    ("serial", {"drop": 0.3}),
-    ("synchronous", {}),
-    ("synchronous", {"drop": 0.3}),
-    ("asynchronous", {}),
-    ("asynchronous", {"drop": 0.3}),
-]
-IDS = [f"{m}{'-drop-0.3' if f else ''}" for m, f in MODELS]
-EVERY = {"drop": 0.3, "duplicate": 0.1, "delay_max": 3, "skip_turn": 0.2, "move_delay_max": 3}
-MODELS += [("serial", EVERY), ("asynchronous", {"drop": 0.3, "controller_drop": 0.5})]
-IDS += ["serial-every-fault", "asynchronous-drop-0.3-controller-drop-0.5"]
-TURNS = [("turn-left", "+y"), ("turn-right", "-y")]
+MODELS, IDS = FAULTS + MORE_FAULTS, FAULT_IDS + MORE_FAULT_IDS
+TURNS = LEFT_RIGHT
 JUNCTION_MAINS = (turn.Headless, turn.JunctionG, turn.RightG)
 
 
