@@ -13,6 +13,7 @@ from cli.app import app
 ROOT = Path(__file__).resolve().parent.parent
 CUBE4 = str(ROOT / "configs" / "cube4.toml")
 CUBE10 = str(ROOT / "configs" / "cube10.toml")
+CUBE20 = str(ROOT / "configs" / "cube20.toml")
 runner = CliRunner()
 
 
@@ -39,8 +40,8 @@ def test_a_live_reversal_is_sent_acknowledged_and_turns_the_robot_back():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["turn", "left", CUBE10], "four tunnels wide"),  # 5 x 5 tunnels: not built
-        (["turn", "right", CUBE10], "four tunnels wide"),
+        (["turn", "left", CUBE20], "five tunnels wide"),  # 10 x 10 tunnels: not built
+        (["turn", "right", CUBE20], "five tunnels wide"),
         (["turn", "up"], "choose left or right"),
         (["reverse", "--times", "0"], "--times must be at least 1"),
         (["reverse", "--every", "0"], "--every > 0"),

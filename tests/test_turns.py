@@ -254,27 +254,27 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"world": {"size": 10}, "control": [{"request": "turn-left", "at": 3}]}, "four tunnels"),
+        ({"world": {"size": 12}, "control": [{"request": "turn-left", "at": 3}]}, "five tunnels"),
         (
             {
                 "world": {"shape": "box", "sides": [8, 2, 20]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "four high",
+            "five high",
         ),
         (
             {
                 "world": {"shape": "box", "sides": [8, 20, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "four tunnels wide",
+            "five tunnels wide",
         ),
         (
             {
                 "world": {"shape": "box", "sides": [8, 4, 12]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "four tunnels wide and four high",
+            "five tunnels wide and five high",
         ),
     ],
     ids=[
@@ -285,7 +285,7 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot of up to five by four tunnels (what may come before or after
+    """Turns are built for a robot of up to five by five tunnels (what may come before or after
     them: tests/test_turn_after_reversal.py and the others): anything else is a one-line
     ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
@@ -458,7 +458,7 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     stacked.request("reverse")
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
         stacked.request("turn-left")
-    with pytest.raises(ControlError, match="up to four tunnels wide and four high"):
+    with pytest.raises(ControlError, match="up to five tunnels wide and five high"):
         Simulation(box(8, 2, 20), seed=1, goal=None, max_steps=10).controller.request("turn-left")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")

@@ -127,7 +127,7 @@ def test_turns_of_a_box_two_by_two_are_accepted_and_wider_ones_refused():
     x 4 x 6, a x 4 x 8 and a x 4 x 10 turn too: tests/test_turns_grid.py)."""
     ok = {"world": {"shape": "box", "sides": [8, 4, 4]}}
     Scenario.from_dict({**ok, "control": [{"request": "turn-left", "at": 3}]})
-    with pytest.raises(ValueError, match="four tunnels wide and four high"):
+    with pytest.raises(ValueError, match="five tunnels wide and five high"):
         Scenario.from_dict(
             {
                 "world": {"shape": "box", "sides": [8, 4, 12]},
@@ -143,7 +143,7 @@ def test_turns_of_a_box_two_by_two_are_accepted_and_wider_ones_refused():
         if fine:
             ctl.check("turn-left")
         else:
-            with pytest.raises(ControlError, match="four tunnels wide and four high"):
+            with pytest.raises(ControlError, match="five tunnels wide and five high"):
                 ctl.check("turn-left")
 
 

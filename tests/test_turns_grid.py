@@ -69,7 +69,7 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
 def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_nothing_after_them():
     """The scenario takes a turn of the cube of side 8 and of a box a x 6 x 4, but no request
     after it (not tried, or, the cube's reversal after its turn, not clean: docs/turns.md), nor a
-    turn of the cube of side 10 (five by five tunnels)."""
+    turn of the cube of side 12 (six by six tunnels)."""
     for world in ({"size": 8}, {"shape": "box", "sides": [8, 6, 4]}):
         for control in (
             [{"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}],
@@ -79,20 +79,21 @@ def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_nothing_after_them
             Scenario.from_dict({"world": world, "control": control[:1]})
             with pytest.raises(ValueError, match="is built for"):
                 Scenario.from_dict({"world": world, "control": control})
-    with pytest.raises(ValueError, match="up to four tunnels wide and four high"):
-        Scenario.from_dict({"world": {"size": 10}, "control": [{"request": "turn-right", "at": 3}]})
+    with pytest.raises(ValueError, match="up to five tunnels wide and five high"):
+        Scenario.from_dict({"world": {"size": 12}, "control": [{"request": "turn-right", "at": 3}]})
 
 
-def test_turns_of_five_by_four_and_lines_of_eight_are_accepted_not_the_cube_of_side_10():
-    """Beyond four by four the scenario takes what the sweeps ran clean (five by four, four by
-    five, one tunnel high or wide and up to eight the other way), not five by five (the cube of
-    side 10: its prep outlasted the watchdog once in 24 runs, docs/turns.md) nor nine in a
-    line."""
+def test_turns_of_up_to_five_by_five_and_lines_of_eight_are_accepted_not_more():
+    """Beyond four by four the scenario takes what the sweeps ran clean (up to five by five, the
+    cube of side 10 among them, since its prep asks up and across at once; one tunnel high or
+    wide and up to eight the other way), not six by anything two or more (not run) nor nine in
+    a line."""
     turn_at = [{"request": "turn-left", "at": 3}]
-    for sides in ([8, 10, 2], [8, 2, 10], [8, 10, 8], [8, 8, 10], [8, 16, 2], [8, 2, 16]):
+    for sides in ([8, 10, 2], [8, 2, 10], [8, 10, 8], [8, 8, 10], [8, 10, 10], [8, 16, 2]):
         Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
-    for sides in ([8, 10, 10], [8, 12, 6], [8, 18, 2], [8, 2, 18]):
-        with pytest.raises(ValueError, match="five by four or four by five"):
+    Scenario.from_dict({"world": {"size": 10}, "control": turn_at})
+    for sides in ([8, 12, 10], [8, 4, 12], [8, 12, 6], [8, 18, 2], [8, 2, 18]):
+        with pytest.raises(ValueError, match="up to five tunnels wide and five high"):
             Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
 
 
@@ -188,3 +189,57 @@ def test_a_grid_prep_carries_a_countdown_of_a_lane_far_inside():
     flags = turn.with_gtent(o.initial_flags(o.HAS_RIGHT) | handed, count)
     after = LMain(PX, PY, PZ, o.ALT_FRONT, flags, True)
     assert turn.gtent_k(after) == 60 and turn.side_k(after) < 0 and turn.tent_k(after) < 0
+
+
+# -- the cube of side 10 (five by five): the prep asks up and across at once ----------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(
+    ("model", "faults"), [("serial", {"drop": 0.3}), ("synchronous", {"drop": 0.3})],
+    ids=["serial-drop-0.3", "synchronous-drop-0.3"],
+)  # fmt: skip
+def test_the_cube_of_side_10_turns_and_travels_on_in_twenty_five_aligned_tunnels(
+    model, faults, kind, leg, tmp_path
+):
+    """The cube of side 10 (5 x 5 tunnels, box 8 x 10 x 10), +x 3, then 8 units along the new
+    axis, with message loss: lane ``k``'s junctions at ``d + 2 k``, the five levels of each at one
+    slice, and afterwards each of the twenty-five tunnels in its own cross-section of the new
+    frame, their ends at most three rows apart.  (Its prep, asked level after level, outlasted the
+    watchdog: synchronous, drop 0.3, seed 2, right; seed 1 here.)"""
+    sides = (8, 10, 10)
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run, ends=3)
+
+
+def test_a_middle_level_asks_up_and_across_at_once_and_answers_on_both():
+    """J_LPREP from below to a middle level of the outer column (a level above it, a lane inside
+    it): it asks the level above (J_LPREP) and the lane inside it (the J_SIDE prep) in the same
+    turn, and answers only once both have: yes on two yeses; a no across while the level above
+    is still out waits for that answer, then is a no.  A free module in its L-child-1's place
+    (its order in the answer) is asked again, not taken for a no."""
+    flags = o.initial_flags(o.HAS_ABOVE | o.HAS_BELOW | o.HAS_LEFT)
+    word = (turn.J_LPREP, 1, o.LEFT, 0)
+    across = (NY, o.JUNCTION, (turn.J_SIDE, 2, 1, o.LEFT, 0, 1))
+    main = LMain(PX, PY, PZ, o.ALT_FRONT, flags, True)
+    ctx = FakeContext(touching=(PX, NX, PY, NY, PZ, NZ))
+    assert main.on_question(ctx, NZ, o.JUNCTION, word) is None
+    assert ctx.asked == [(PZ, o.JUNCTION, word), across]
+    main.on_reply(ctx, NY, o.JUNCTION, (1,))
+    assert main.on_question(ctx, NZ, o.JUNCTION, word) is None  # the level above: still out
+    main.on_reply(ctx, PZ, o.JUNCTION, (0, 6, 1))  # a free module above: not yet
+    ctx.asked.clear()
+    assert main.on_question(ctx, NZ, o.JUNCTION, word) is None
+    assert ctx.asked == [(PZ, o.JUNCTION, word)]  # asked again; across answered already
+    main.on_reply(ctx, PZ, o.JUNCTION, (1,))
+    assert main.on_question(ctx, NZ, o.JUNCTION, word) == (1,)
+    assert main.pending == (1, o.LEFT) and main.phase == 0  # nothing committed
+    # A no across first: it waits for the level above, then says no.
+    main = LMain(PX, PY, PZ, o.ALT_FRONT, flags, True)
+    ctx = FakeContext(touching=(PX, NX, PY, NY, PZ, NZ))
+    main.on_question(ctx, NZ, o.JUNCTION, word)
+    main.on_reply(ctx, NY, o.JUNCTION, (0,))
+    assert main.on_question(ctx, NZ, o.JUNCTION, word) is None
+    main.on_reply(ctx, PZ, o.JUNCTION, (1,))
+    assert main.on_question(ctx, NZ, o.JUNCTION, word) == (0,) and main.phase == 0

@@ -284,7 +284,8 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
     if kind == o.JUNCTION and face == m.up and m.status == o.ALT_FRONT:
         if m.pending is not None and phase == 0 and body:
             if _side_state(m, _LUP) == 1:  # a grid's middle level: the answer to its J_LPREP
-                _set_bits(m, _LUP, 2 if body[0] == 1 else 3)
+                # (A free module in its L-child-1's place answers with its order: asked again.)
+                _set_bits(m, _LUP, 0 if len(body) == 3 else 2 if body[0] == 1 else 3)
             elif _side_state(m, _SQ) == 1:  # two by two: the answer to J_LPREP
                 _set_bits(m, _SQ, 2 if body[0] == 1 else 3)
             elif body[0] == 1 or _side_state(m, _SIDE_ASK) == 2:
@@ -1530,27 +1531,29 @@ def level_prep(m: LMain, ctx, body: tuple):
     if m.pending is None:
         m.pending = (count, turn)
         ctx.stay_awake()
+    up = 2  # (no level above: nothing to ask there)
     if m.flags & o.HAS_ABOVE:
-        # Three or more levels: the level above first (it asks the tunnel beside it in turn).
+        # Three or more levels: the level above too (it asks the tunnel beside it in turn), at
+        # the same time as the lane inside this one, so that the prep takes about as many round
+        # trips as the larger of the levels and the lanes, not their product.
         up = _side_state(m, _LUP)
         if up == 0 or (up == 1 and not ctx.asking(m.up, o.JUNCTION)):
             ctx.ask(m.up, o.JUNCTION, body)
             _set_bits(m, _LUP, 1)
-            return None
-        if up == 1:
-            return None
-        if up == 3:
-            return (0,)
-    if not _outer(m):
-        return (1,)
-    state = _prep_state(m, 2)
-    if state >= 2:
-        return (1 if state == 2 else 0,)
-    face = _inner_face(m)
-    if state == 0 or not ctx.asking(face, o.JUNCTION):
-        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, rev, 1))
-        _set_prep(m, 2, 1)
-    return None
+            up = 1
+    across = 2  # (no lane inside it)
+    if _outer(m):
+        across = _prep_state(m, 2)
+        face = _inner_face(m)
+        if across == 0 or (across == 1 and not ctx.asking(face, o.JUNCTION)):
+            ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, rev, 1))
+            _set_prep(m, 2, 1)
+            across = 1
+    # The answer waits for both (a no while the other is still out would leave a question
+    # asked by a level that has already answered).
+    if up == 1 or across == 1:
+        return None
+    return (1,) if up == 2 and across == 2 else (0,)
 
 
 def _prep_state(m, k: int) -> int:

@@ -76,24 +76,23 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 
 LINE_TUNNELS = 8  # one tunnel high or wide: at most this many the other way
+GRID_TUNNELS = 5  # two or more both ways: at most this many each way (the cube of side 10)
 
 
 def turn_built(lanes: int, levels: int) -> bool:
-    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Up to four by
-    four, five by four and four by five (8 x 10 x 8, 8 x 8 x 10), and a line of up to eight one
-    tunnel high or wide: what the sweeps ran clean (docs/turns.md, "Five or more side by side or
-    stacked").  Not the cube of side 10 (five by five): its prep, asked level after level with
-    nothing moving, outlasted the watchdog's 200 idle steps once in 24 runs."""
+    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Up to five by
+    five (the cube of side 10), and a line of up to eight one tunnel high or wide: what the
+    sweeps ran clean (docs/turns.md, "Five or more side by side or stacked")."""
     if lanes == 1 or levels == 1:
         return max(lanes, levels) <= LINE_TUNNELS
-    return lanes <= 5 and levels <= 5 and lanes * levels <= 20
+    return lanes <= GRID_TUNNELS and levels <= GRID_TUNNELS
 
 
 def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
-    roles are built for: a reversal of any robot; a turn of a robot of up to four tunnels side by
-    side and up to four stacked (the cube of side 8 is four by four), or a little more
+    roles are built for: a reversal of any robot; a turn of a robot of up to five tunnels side by
+    side and up to five stacked (the cube of side 10 is five by five), or a longer line
     (:func:`turn_built`); after a turn any request, and a turn after a reversal, for one tunnel
     wide and one to three high or two wide and one or two high; the larger shapes turn once, with
     no other request.  The scenario's check and the live controller's are both this one."""
@@ -102,9 +101,8 @@ def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: 
     one_wide, two_wide = lanes == 1, lanes == 2
     if kind != REVERSE and not turn_built(lanes, levels):
         return (
-            "turns are built for a robot of up to four tunnels wide and four high, five by four "
-            f"or four by five, or one tunnel high or wide and up to {LINE_TUNNELS} the other way, "
-            "only"
+            "turns are built for a robot of up to five tunnels wide and five high, or one tunnel "
+            f"high or wide and up to {LINE_TUNNELS} the other way, only"
         )
     if (one_wide and levels <= 3) or (two_wide and levels <= 2):
         return None
