@@ -97,8 +97,8 @@ def turn(
     connect: CONNECT = None,
     key_file: KEY_FILE = None,
 ) -> None:
-    """CHANGE-DIRECTION, live: the robot (up to four tunnels wide and four high, five by four
-    or a line of eight; a box a x 2 x 2 to the cube of side 8) turns left or right."""
+    """CHANGE-DIRECTION, live: the robot (up to five tunnels wide and five high, or a line of
+    eight; a box a x 2 x 2 to the cube of side 10) turns left or right."""
     if side not in ("left", "right"):
         fail(f"turn {side}: choose left or right")
     _send(f"turn-{side}", scenario, after, 1.0, 1, seconds_per_step, max_steps, json_out,

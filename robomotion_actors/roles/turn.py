@@ -77,14 +77,16 @@ it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only o
 level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
 held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
 
-Three or more side by side and grids (the cube of side 8, four by four; five by four): lane ``k``
+Three or more side by side and grids (up to five by five, the cube of side 10): lane ``k``
 from the outer one turns ``2 k`` slices on (its counts in fields of eight bits).  A middle lane is
 both: told its countdown by the lane outside it, its ``Y`` tells the lane inside it (J_SIDE,
 :func:`tell_inward`) before it takes the front.  Before anyone is committed everyone is asked: a
 tunnel asked or told from the side that has a tunnel inside it asks that one first (J_GPREP,
 :func:`prep_across`, :func:`grid_prep`, which holds the front with a tentative count as the J_SIDE
 prep does), and a middle level of the outer column asks the level above it (J_LPREP, and J_LEVEL
-then) before it answers.  In the new frame a middle lane's junction waits for the J_GONE of the lane
+then) and the lane inside it at once, and answers once both have (:func:`level_prep`: the prep
+takes about as many round trips as the larger of levels and lanes, not their product).  In the
+new frame a middle lane's junction waits for the J_GONE of the lane
 inside it and sends its own to the lane outside it, and its rows have neighbours on both sides.
 
 A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
@@ -105,8 +107,8 @@ So for every shape that turns (two by two and three stacked included) any reques
 turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
 backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
-Not built yet (see docs/turns.md): a turn of five by five tunnels and more (the cube of side 10: its
-prep, level after level, can outlast the watchdog; refused by the scenario); any request after a
+Not built yet (see docs/turns.md): a turn of six or more tunnels one way and two or more the other
+(the cube of side 12 and up: not swept; refused by the scenario); any request after a
 turn of a robot larger than one tunnel wide and three high or two wide and two high, and a turn
 of those after a reversal.
 """
