@@ -77,14 +77,16 @@ it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only o
 level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
 held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
 
-Three or more side by side and grids (the cube of side 8, four by four; five by four): lane ``k``
+Three or more side by side and grids (up to five by five, the cube of side 10): lane ``k``
 from the outer one turns ``2 k`` slices on (its counts in fields of eight bits).  A middle lane is
 both: told its countdown by the lane outside it, its ``Y`` tells the lane inside it (J_SIDE,
 :func:`tell_inward`) before it takes the front.  Before anyone is committed everyone is asked: a
 tunnel asked or told from the side that has a tunnel inside it asks that one first (J_GPREP,
 :func:`prep_across`, :func:`grid_prep`, which holds the front with a tentative count as the J_SIDE
 prep does), and a middle level of the outer column asks the level above it (J_LPREP, and J_LEVEL
-then) before it answers.  In the new frame a middle lane's junction waits for the J_GONE of the lane
+then) and the lane inside it at once, and answers once both have (:func:`level_prep`: the prep
+takes about as many round trips as the larger of levels and lanes, not their product).  In the
+new frame a middle lane's junction waits for the J_GONE of the lane
 inside it and sends its own to the lane outside it, and its rows have neighbours on both sides.
 
 A REVERSE-DIRECTION after a turn (its body then carries the count of turns) is held by the
@@ -105,8 +107,8 @@ So for every shape that turns (two by two and three stacked included) any reques
 turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
 backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
-Not built yet (see docs/turns.md): a turn of five by five tunnels and more (the cube of side 10: its
-prep, level after level, can outlast the watchdog; refused by the scenario); any request after a
+Not built yet (see docs/turns.md): a turn of six or more tunnels one way and two or more the other
+(the cube of side 12 and up: not swept; refused by the scenario); any request after a
 turn of a robot larger than one tunnel wide and three high or two wide and two high but one
 reversal (up to four by four), and a turn of those after a reversal.
 """
@@ -284,7 +286,8 @@ def deciding_reply(m: LMain, ctx, face: int, kind: int, body: tuple) -> None:
     if kind == o.JUNCTION and face == m.up and m.status == o.ALT_FRONT:
         if m.pending is not None and phase == 0 and body:
             if _side_state(m, _LUP) == 1:  # a grid's middle level: the answer to its J_LPREP
-                _set_bits(m, _LUP, 2 if body[0] == 1 else 3)
+                # (A free module in its L-child-1's place answers with its order: asked again.)
+                _set_bits(m, _LUP, 0 if len(body) == 3 else 2 if body[0] == 1 else 3)
             elif _side_state(m, _SQ) == 1:  # two by two: the answer to J_LPREP
                 _set_bits(m, _SQ, 2 if body[0] == 1 else 3)
             elif body[0] == 1 or _side_state(m, _SIDE_ASK) == 2:
@@ -1530,27 +1533,29 @@ def level_prep(m: LMain, ctx, body: tuple):
     if m.pending is None:
         m.pending = (count, turn)
         ctx.stay_awake()
+    up = 2  # (no level above: nothing to ask there)
     if m.flags & o.HAS_ABOVE:
-        # Three or more levels: the level above first (it asks the tunnel beside it in turn).
+        # Three or more levels: the level above too (it asks the tunnel beside it in turn), at
+        # the same time as the lane inside this one, so that the prep takes about as many round
+        # trips as the larger of the levels and the lanes, not their product.
         up = _side_state(m, _LUP)
         if up == 0 or (up == 1 and not ctx.asking(m.up, o.JUNCTION)):
             ctx.ask(m.up, o.JUNCTION, body)
             _set_bits(m, _LUP, 1)
-            return None
-        if up == 1:
-            return None
-        if up == 3:
-            return (0,)
-    if not _outer(m):
-        return (1,)
-    state = _prep_state(m, 2)
-    if state >= 2:
-        return (1 if state == 2 else 0,)
-    face = _inner_face(m)
-    if state == 0 or not ctx.asking(face, o.JUNCTION):
-        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, rev, 1))
-        _set_prep(m, 2, 1)
-    return None
+            up = 1
+    across = 2  # (no lane inside it)
+    if _outer(m):
+        across = _prep_state(m, 2)
+        face = _inner_face(m)
+        if across == 0 or (across == 1 and not ctx.asking(face, o.JUNCTION)):
+            ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, rev, 1))
+            _set_prep(m, 2, 1)
+            across = 1
+    # The answer waits for both (a no while the other is still out would leave a question
+    # asked by a level that has already answered).
+    if up == 1 or across == 1:
+        return None
+    return (1,) if up == 2 and across == 2 else (0,)
 
 
 def _prep_state(m, k: int) -> int:
