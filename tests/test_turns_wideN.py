@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 
 import pytest
+from matrix import FAULT_IDS, FAULTS, LEFT_RIGHT
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
@@ -24,16 +25,8 @@ from robomotion_actors.roles import LMain, turn
 from robomotion_actors.roles import orders as o
 from robomotion_actors.runs.scenario import Scenario
 
-MODELS = [
-    ("serial", {}),
-    ("serial", {"drop": 0.3}),
-    ("synchronous", {}),
-    ("synchronous", {"drop": 0.3}),
-    ("asynchronous", {}),
-    ("asynchronous", {"drop": 0.3}),
-]
-IDS = [f"{m}{'-drop-0.3' if f else ''}" for m, f in MODELS]
-TURNS = [("turn-left", "+y"), ("turn-right", "-y")]
+MODELS, IDS = FAULTS, FAULT_IDS
+TURNS = LEFT_RIGHT
 
 
 def turned_route(sides, model, faults, tmp_path, request, leg, *, seed=1, length=8, first=3):

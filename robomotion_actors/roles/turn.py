@@ -1204,16 +1204,7 @@ def tell_inward(m: LMain, ctx) -> bool:
     tunnel turning alone, and is taken like a yes."""
     if not m.flags & (o.HAS_LEFT | o.HAS_RIGHT):
         return False  # nobody inside it (its outer neighbour is dropped)
-    state = _side_state(m, _SIDE_ASK)
-    if state >= 2:
-        return False
-    face = _inner_face(m)
-    if state == 0 or not ctx.asking(face, o.JUNCTION):
-        count, turn = m.pending
-        ctx.ask(face, o.JUNCTION, (J_SIDE, 2, count, turn, m.rev))
-        _set_bits(m, _SIDE_ASK, 1)
-    ctx.stay_awake()
-    return True
+    return _tell_inner_side(m, ctx)
 
 
 def side_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
@@ -1503,6 +1494,12 @@ def tell_inner_above(m: LMain, ctx) -> bool:
     waiting for the answer (a new role would drop the question)."""
     if not m.flags & o.HAS_BELOW or m.pending is None or not _outer(m):
         return False
+    return _tell_inner_side(m, ctx)
+
+
+def _tell_inner_side(m: LMain, ctx) -> bool:
+    """Tell the tunnel inside this one its countdown, 2 slices on (J_SIDE), once, asking again
+    while the question is lost; True while waiting for the answer."""
     state = _side_state(m, _SIDE_ASK)
     if state >= 2:
         return False
