@@ -437,13 +437,10 @@ class LMain(Role):
                 body = (self.fwd, self.side, self.up, nb, self.rev)
                 if self.turn or self.pending:
                     body = (*body, self.turn, *(self.pending or ()))
-                    # (side by side, or two by two's tentative count: roles/turn.py)
-                    if self.pending and (
-                        self.flags >> 11 & 3 or self.flags >> 24 & 3 or self.flags >> 41 & 255
-                    ):
-                        from .turn import gtent_on, side_on
+                    if self.pending:  # and the counts of a turn of several tunnels
+                        from .turn import init_counts
 
-                        body = (*body, side_on(self), gtent_on(self))
+                        body = (*body, *init_counts(self))
                 ctx.ask(self.fwd, o.INIT_LMAIN, body)
                 self.phase = F_ASKED
         elif status == o.ALT_FRONT:

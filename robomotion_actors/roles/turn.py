@@ -1641,6 +1641,15 @@ def gtent_on(m) -> int:
     return g if m.pending is not None and g >= 1 and side_k(m) < 0 else 0
 
 
+def init_counts(m) -> tuple:
+    """What a true-frontend ``m`` with a turn pending hands on in INIT-LMAIN after its turn: the
+    side-by-side or two by two's countdown in flags (:func:`side_on`) and a grid's tentative
+    count (:func:`gtent_on`); nothing when it holds none of them."""
+    if m.flags >> _SIDE_K & 3 or m.flags >> _TENT & 3 or m.flags >> _GTENT & _GK_BITS:
+        return (side_on(m), gtent_on(m))
+    return ()
+
+
 def with_gtent(flags: int, g: int) -> int:
     """A new L-main's flags with the count :func:`gtent_on` handed on."""
     return flags | g << _GTENT if 1 <= g <= _GK_BITS else flags
