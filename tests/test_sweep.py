@@ -332,6 +332,45 @@ def test_an_interrupt_stops_every_worker_and_is_raised_again() -> None:
     assert multiprocessing.active_children() == []
 
 
+@pytest.mark.parametrize("moment", ["as the signals are held", "during the worker's start"])
+def test_a_ctrl_c_while_a_worker_starts_is_acted_on_and_stops_that_worker(
+    monkeypatch: pytest.MonkeyPatch, moment: str
+) -> None:
+    """A SIGINT that comes while a worker is being started (signals held) is not lost: it
+    reaches the sweep once the worker is listed, the sweep stops, and so does that worker.
+    (It was lost when it came just after the signals were blocked: the sweep then set SIGINT
+    to "ignore" for the start, which discards a pending signal, and ran on to its end.)"""
+    real_mask, real_start = signal.pthread_sigmask, multiprocessing.context.SpawnProcess.start
+    interrupted: list[str] = []
+
+    def interrupt() -> None:
+        if not interrupted:
+            interrupted.append(moment)
+            signal.raise_signal(signal.SIGINT)  # (blocked now: it waits)
+
+    def mask(how: int, signals: Any) -> Any:
+        old = real_mask(how, signals)
+        if how == signal.SIG_BLOCK and moment == "as the signals are held":
+            interrupt()
+        return old
+
+    def start(self: Any) -> None:
+        real_start(self)
+        if moment == "during the worker's start":
+            interrupt()
+
+    monkeypatch.setattr(signal, "pthread_sigmask", mask)
+    monkeypatch.setattr(multiprocessing.context.SpawnProcess, "start", start)
+    plan = Plan.build(sizes=[4], seeds=[1, 2], models=["serial"])
+    rows: list[int] = []
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(plan, jobs=1, on_row=lambda done: rows.append(len(done)))
+    assert interrupted == [moment]
+    assert rows == []  # stopped at the first start, not after a run
+    assert multiprocessing.active_children() == []
+    assert not real_mask(signal.SIG_BLOCK, set()) & {signal.SIGINT, signal.SIGTERM}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_ctrl_c_keeps_the_finished_rows_and_no_stale_summary_or_plots(

@@ -19,6 +19,7 @@ written to a temporary name beside the target and renamed into place.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import csv
 import itertools
 import multiprocessing
@@ -26,7 +27,7 @@ import multiprocessing.connection
 import signal
 import threading
 import tomllib
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -418,8 +419,9 @@ def run_sweep(
         while todo or running:
             while todo and len(running) < jobs:
                 i = todo.pop()
-                conn, worker = _start(spawn, runs[i].scenario)
-                running[conn] = (i, worker)
+                with _signals_held():
+                    conn, worker = _start(spawn, runs[i].scenario)
+                    running[conn] = (i, worker)
                 if on_start is not None:
                     on_start(len(rows), [runs[j] for j, _ in running.values()])
             for conn in multiprocessing.connection.wait(list(running)):
@@ -437,31 +439,43 @@ def run_sweep(
     return [rows[i] for i in range(len(runs))]
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM wait while a worker is started and taken on (in the main thread).
+
+    Both are the sweep's to handle, never the worker's.  One that comes meanwhile reaches
+    the sweep's handler once they are unblocked, after the worker is in the list of those to
+    stop (raised in the middle of the start, it left the worker's interpreter reading half
+    its instructions: a traceback; raised before the worker was listed, it left the worker
+    running, and the sweep waited for it at exit).  The worker starts with them blocked (a
+    spawned process inherits the mask) and ignores SIGINT before it unblocks them
+    (``_worker``).  The sweep's own handlers are never touched: setting SIGINT to "ignore"
+    here, even for a moment, discarded a Ctrl-C already pending (the kernel drops a pending
+    signal whose action becomes SIG_IGN), and the sweep ran on to its end."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    signals = {signal.SIGINT, signal.SIGTERM}
+    try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    except BaseException:  # a signal that came just before: handled, and raised, here
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
+        raise
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
+
+
 def _start(spawn: Any, scenario: Scenario) -> tuple[Any, Any]:
-    """Start a worker for one run; return the end of the pipe its result comes on, and
-    the worker process."""
+    """Start a worker for one run (within ``_signals_held``); return the end of the pipe its
+    result comes on, and the worker process."""
     receive, send = spawn.Pipe(duplex=False)
     # Not daemonic: a large run checks its invariants in a process of its own
     # (checks/monitors/process.py), which a daemonic process may not start; every path
     # stops the worker all the same (``_stop``).
     worker = spawn.Process(target=_worker, args=(scenario, send), daemon=False)
-    # The worker ignores Ctrl-C from its first instruction on (it is the sweep's to
-    # handle): a spawned interpreter keeps SIGINT ignored if it starts so.  Both signals
-    # are blocked meanwhile: one that comes while the worker is being started waits
-    # until it is (an interrupt in the middle of the start left the worker's interpreter
-    # reading half its instructions: a traceback; an ignored SIGINT was lost), and the
-    # worker, which starts with them blocked, unblocks them once it handles them.
-    main = threading.current_thread() is threading.main_thread()
-    signals = {signal.SIGINT, signal.SIGTERM}
-    if main:
-        signal.pthread_sigmask(signal.SIG_BLOCK, signals)
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        worker.start()
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, old)
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
+    worker.start()
     send.close()
     return receive, worker
 
