@@ -33,8 +33,9 @@ class FakeContext:
     """The narrow context, played by the test: what the module senses is set by hand, and what it
     does (ask, tell, cancel, move, become, stay awake) is written down."""
 
-    def __init__(self, touching=(), blocked=None, changed=(), role=None):
+    def __init__(self, touching=(), blocked=None, changed=(), role=None, ground=True):
         self._touching = set(touching)
+        self._ground = ground  # on the ground (its down face)? (default: the lowest level)
         self._blocked = dict(blocked or {})  # face -> reason; other faces: possible
         self._changed = set(changed)
         self._role = role
@@ -70,6 +71,9 @@ class FakeContext:
     # sensing
     def touching(self, face):
         return face in self._touching
+
+    def on_ground(self, face):
+        return self._ground and face == NZ
 
     def contact_changed(self, face):
         return face in self._changed

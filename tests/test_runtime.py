@@ -421,7 +421,7 @@ def test_the_context_is_the_only_window_and_it_is_narrow():
     public = {name for name in dir(Context) if not name.startswith("_")}
     assert public == {
         "send", "tell", "ask", "cancel", "asking",
-        "touching", "contact_changed", "can_move", "why_not",
+        "touching", "on_ground", "contact_changed", "can_move", "why_not",
         "changes", "watch",
         "move", "requested", "become", "stay_awake", "role",
         "to_controller",  # one-way, to the external controller (SPEC 6)

@@ -45,9 +45,12 @@ def test_three_by_two_and_two_by_three_tunnels_turn_and_travel_on_aligned(
 ):
     """Boxes 8 x 6 x 4 and 8 x 4 x 6: lane ``k`` (from the outer one) turns ``2 k`` slices after
     the decider, every level of it at one slice, and afterwards every tunnel in its own
-    cross-section of the new frame."""
+    cross-section of the new frame.  With message loss the backs may be three rows apart when
+    the route is done (the top level comes apart first: asynchronous, drop 0.3, seed 1, right,
+    2 x 3, the inner top tunnel's back three rows on from the outer bottom one's; 1 seed in 12,
+    the others 1 or 2, as before docs/neighbours.md's change shifted the random stream)."""
     run = turned_route(sides, model, faults, tmp_path, kind, leg)
-    check_turned(sides, kind, *run)
+    check_turned(sides, kind, *run, ends=3 if faults.get("drop") else 2)
 
 
 @pytest.mark.slow

@@ -78,7 +78,9 @@ class Free(Role):
                 return None
             if rev < self.rev:
                 return ()  # asked before a reversal that this module has heard of
-            flags = o.initial_flags(neighbours)
+            # Below, the new L-main senses itself (LMain.sense_below); the rest is what the
+            # builder sensed or was told (docs/neighbours.md).
+            flags = o.initial_flags(neighbours & ~o.HAS_BELOW)
             if len(body) > 8:
                 flags |= body[8]  # a side-by-side turn's countdown (roles/turn.py)
             if len(body) > 9 and body[9]:

@@ -4,9 +4,12 @@ L-child-1 stands above its L-main; L-child-2 beside it.  Both answer their
 L-main's READY-TO-DIS checks, relay the questions between L-groups (L-child-1
 vertically, L-child-2 sideways): DIS-READY from their L-main outwards (nobody
 there is an answer: no L-group to wait for), ASM-READY from outside to their
-L-main; each keeps the last answer it passed on, by count of reversals.  They
-direct the free modules behind a backend L-group or ahead of a true-frontend
-one.  L-child-1 also gives the orders to the free module in the path space.
+L-main; each keeps the last answer it passed on, by count of reversals.  Each
+tells its L-main, in its reply to INIT-LCHILD (asked at every change of status),
+whether a module touches it outward: what the L-main knows of the L-groups above
+and to its side at the back (docs/neighbours.md).  They direct the free modules
+behind a backend L-group or ahead of a true-frontend one.  L-child-1 also gives
+the orders to the free module in the path space.
 """
 
 from __future__ import annotations
@@ -198,8 +201,14 @@ class LChild(Role):
         """Orders for the path space (L-child-1 only)."""
 
     def acknowledge(self, ctx) -> tuple | None:
-        """The reply to INIT-LCHILD (``None``: not yet)."""
-        return ()
+        """The reply to INIT-LCHILD (``None``: not yet): what touches this L-child outward."""
+        return self.report(ctx)
+
+    def report(self, ctx) -> tuple:
+        """Does a module touch this L-child outward (L-child-1: up; L-child-2: to the side)?
+        Sensed as the L-main's status changes, and told it in the reply to INIT-LCHILD
+        (docs/neighbours.md)."""
+        return (1 if ctx.touching(self.outward()) else 0,)
 
 
 def direct(ctx, face: int, body: tuple | None, dirty: bool) -> None:
@@ -267,7 +276,7 @@ class LChild1(LChild):
             not ctx.touching(self.side) or ctx.asking(self.side, o.MOVE_DIRECTION)
         ):
             return None  # a turn: not before a path module is there and holds
-        return ()
+        return self.report(ctx)
 
     def ready_to_dis(self, ctx, final: bool = True) -> tuple | None:
         """Clear behind this module, and behind the path space (checked last,

@@ -33,7 +33,12 @@ The L-main owns its L-group's status and decisions:
   turn, a REVERSE-DIRECTION or a second turn from the controller is acted on first by a backend
   only (the new section has one once the junction is gone), which passes it on.  The
   junction's roles and the protocol are in ``roles/turn.py``;
-* it re-initialises both L-children (INIT-LCHILD) whenever its status changes.
+* it re-initialises both L-children (INIT-LCHILD) whenever its status changes; their replies
+  say what touches them outward;
+* what it knows of its neighbours is its own (docs/neighbours.md): below, sensed (is its down
+  face on the ground?); left, what the L-main that made it had just been told by its left
+  neighbour (or, in the start box, sensed itself); above and to the right, the L-children's
+  report, a question from above, and (at the front, for turns) what INIT-LMAIN handed on.
 
 Questions between L-groups carry the count of reversals of the asker, and are
 answered only by an L-main with the same count: what an L-group of the old
@@ -124,6 +129,7 @@ class LMain(Role):
         for face, child, ack in ((self.up, o.LCHILD1, V_ACK), (self.side, o.LCHILD2, H_ACK)):
             if present_only and not ctx.touching(face):
                 self.acks |= ack
+                self.flags &= ~(o.START_UP if ack == V_ACK else o.START_SIDE)  # (no report)
                 ctx.cancel(face, o.INIT_LCHILD)  # nobody may take the place in an old frame
             else:
                 ctx.ask(face, o.INIT_LCHILD, (child, *frame))
@@ -136,9 +142,51 @@ class LMain(Role):
         ctx.stay_awake()
 
     def on_start(self, ctx) -> None:
+        self.sense_below(ctx)
+        if self.flags & o.START:
+            # The start box, every neighbour in place: what touches the left face is the left
+            # neighbour's L-child-2; the L-children report what touches them outward (up, to
+            # the side) in their reply to INIT-LCHILD, asked here without waiting (the L-group
+            # stays complete; what needs the two reports waits for them: ``_unsure``).
+            if ctx.touching(OPPOSITE[self.side]):
+                self.flags |= o.HAS_LEFT | o.LEFT_TOLD
+            else:
+                self.flags |= o.ASM_LEFT
+            frame = (self.status, self.fwd, self.side, self.up, self.rev)
+            ctx.ask(self.up, o.INIT_LCHILD, (o.LCHILD1, *frame))
+            ctx.ask(self.side, o.INIT_LCHILD, (o.LCHILD2, *frame))
         if self.acks != V_ACK | H_ACK:
             self._init_children(ctx)
         ctx.stay_awake()
+
+    # -- what it knows of its neighbours (docs/neighbours.md) ------------------------------
+    def sense_below(self, ctx) -> None:
+        """Below: an L-main not on the ground has a tunnel below it (a robot is a box of
+        tunnels standing on the ground, and every frame keeps ``up``); one on the ground has
+        no column below to wait for (paper, Algorithm 5: "on ground level or ...")."""
+        flags = self.flags
+        if ctx.on_ground(OPPOSITE[self.up]):
+            self.flags = flags & ~o.HAS_BELOW | o.ASM_BELOW
+        elif not flags & o.HAS_BELOW:
+            self.flags = flags & ~o.ASM_BELOW | o.HAS_BELOW
+
+    def _report(self, up: bool, touching: int) -> None:
+        """An L-child's reply to INIT-LCHILD: does a module touch it outward (L-child-1: up,
+        L-child-2: to the side)?  Asked at every change of status, so a backend hears it as it
+        becomes one: nobody there, and the L-group there has come apart (or there is none),
+        which the checks behind wait for (DIS-READY).  Somebody above, at any status, is the
+        level above (modules keep to the tunnels).  In the start box it is exact both ways."""
+        has, dis, start = (
+            (o.HAS_ABOVE, o.DIS_UP, o.START_UP) if up else (o.HAS_RIGHT, o.DIS_SIDE, o.START_SIDE)
+        )
+        flags = self.flags
+        if flags & start:
+            flags &= ~start
+            self.flags = flags & ~dis | has if touching else flags & ~has | dis
+        elif touching and up and not flags & has:
+            self.flags = flags & ~dis | has
+        elif not touching and self._is_back():
+            self.flags = flags | dis
 
     @property
     def complete(self) -> bool:
@@ -155,6 +203,8 @@ class LMain(Role):
                 else:
                     down, left = OPPOSITE[self.up], OPPOSITE[self.side]
                     bit = o.ASM_BELOW if face == down else o.ASM_LEFT if face == left else 0
+                if bit == o.ASM_LEFT and self.flags & o.HAS_LEFT:
+                    self.flags |= o.LEFT_TOLD  # the left neighbour at this slice told it
                 if bit and not self.flags & bit:
                     self.flags |= bit
                     ctx.stay_awake()
@@ -213,6 +263,8 @@ class LMain(Role):
             # From above or from the right: is this column complete?
             if face != up and face != side:
                 return None
+            if face == up and not self.flags & o.HAS_ABOVE:
+                self.flags = self.flags & ~o.DIS_UP | o.HAS_ABOVE  # told: a level above
             if not self.complete:
                 return None
             if not self.flags & o.ASM_BELOW:
@@ -256,6 +308,8 @@ class LMain(Role):
             return
         if kind == o.INIT_LCHILD:
             self.acks |= V_ACK if face == self.up else H_ACK
+            if body:
+                self._report(face == self.up, body[0])
         elif kind == o.STOP_BEING_FRONTEND:
             # BECOME-TRUE-FRONTEND: the L-group behind gave up its frontend status.
             if self.status == o.ALT_FRONT:
@@ -277,7 +331,10 @@ class LMain(Role):
         elif kind == o.DIS_READY:
             self.flags |= o.DIS_UP if face == self.up else o.DIS_SIDE
         elif kind == o.ASM_READY:
-            self.flags |= o.ASM_BELOW if face == OPPOSITE[self.up] else o.ASM_LEFT
+            if face == OPPOSITE[self.up]:
+                self.flags |= o.ASM_BELOW
+            else:
+                self.flags |= o.ASM_LEFT | (o.LEFT_TOLD if self.flags & o.HAS_LEFT else 0)
         elif kind == o.READY_TO_DIS and body[0] == o.NOT_A_CHILD and self._is_back():
             # The L-child there went free (a reversal came between): make it one again.
             child, ack = (o.LCHILD1, V_ACK) if face == self.up else (o.LCHILD2, H_ACK)
@@ -331,8 +388,9 @@ class LMain(Role):
             if face != came_from and ctx.touching(face):
                 ctx.ask(face, o.REVERSE_DIRECTION, (count,))
         self.fwd = OPPOSITE[old]
-        # What the neighbours said was said in the old direction.
-        self.flags = o.initial_flags(self.flags & o.NEIGHBOURS)
+        # What the neighbours said was said in the old direction (an L-child's report from
+        # the start box still to come is not).
+        self.flags = o.initial_flags(self.flags & o.NEIGHBOURS) | self.flags & o.START
         status = self.status
         if status == o.MIDDLE:
             self._set_status(ctx, o.MIDDLE)
@@ -409,7 +467,7 @@ class LMain(Role):
         complete = self.complete
         if (status == o.TRUE_FRONT or status == o.ALT_FRONT) and complete:
             flags = self.flags
-            if flags & o.ASM_BELOW and not flags & o.ASM_TOLD:
+            if flags & o.ASM_BELOW and not flags & (o.ASM_TOLD | o.START):
                 # This column is complete up to here: a hint to the L-groups above
                 # and to the right, which would otherwise ask.
                 self.flags = flags | o.ASM_TOLD
@@ -433,7 +491,13 @@ class LMain(Role):
                 if not ctx.asking(left, o.ASM_READY):
                     ctx.ask(left, o.ASM_READY, (self.rev,))
             if flags & o.ASM_BELOW and flags & o.ASM_LEFT and ctx.touching(self.fwd):
-                nb = flags & o.NEIGHBOURS
+                if flags & o.START:
+                    return  # (the start box: its L-children's reports are not in yet)
+                # Its neighbours, for the new L-main: below, it senses itself; left, what this
+                # one was told by the left neighbour at its slice (just now: ASM-READY); above
+                # and to the right, the tunnels there (docs/neighbours.md).
+                left = o.HAS_LEFT if flags & o.LEFT_TOLD else 0
+                nb = flags & (o.HAS_ABOVE | o.HAS_RIGHT) | left
                 body = (self.fwd, self.side, self.up, nb, self.rev)
                 if self.turn or self.pending:
                     body = (*body, self.turn, *(self.pending or ()))
@@ -473,6 +537,7 @@ class LMain(Role):
                 if not self.acks & ack and not ctx.touching(face):
                     ctx.cancel(face, o.INIT_LCHILD)
                     self.acks |= ack
+                    self.flags &= ~(o.START_UP if ack == V_ACK else o.START_SIDE)
             if self.complete:
                 self.phase = phase = B_CHECK_CHILD2
         # (An L-child place left empty, in an L-group taken apart before a
@@ -501,6 +566,8 @@ class LMain(Role):
             self.phase = phase = B_CHECK_CHILD2
             ctx.stay_awake()
             return
+        if phase == B_CLEAR and self.flags & o.START:
+            return  # (the start box: its L-children's reports are not in yet)
         if phase == B_CLEAR:
             # Clear behind: disassemble once the L-groups above and to the right
             # have started (disassembly goes top-down and sideways).  Nobody in an

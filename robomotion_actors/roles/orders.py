@@ -48,13 +48,20 @@ LCHILD1, LCHILD2 = 1, 2
 LCHILD_TEMP = 3  # the PULLER's temporary L-child of a turn junction (roles/turn.py)
 NOT_A_CHILD = 2  # the answer to READY-TO-DIS from a free module in an L-child place
 
-# L-main flags: neighbours that exist, and what they have told it.
+# L-main flags: neighbours that exist, and what they have told it.  Where each of the four
+# comes from (sensed, reported by an L-child, told by that neighbour): docs/neighbours.md.
 HAS_ABOVE, HAS_BELOW, HAS_LEFT, HAS_RIGHT = 1, 2, 4, 8
 DIS_UP, DIS_SIDE, ASM_BELOW, ASM_LEFT = 16, 32, 64, 128
 ASM_TOLD = 256  # a front L-main told above and right that its column is complete
 RECHECK = 512  # a backend made by a reversal: checks behind it twice (stragglers may land late)
 JUNCTION_G = 1024  # the old frame's L-group G of a turn junction (roles/turn.py)
 NEIGHBOURS = HAS_ABOVE | HAS_BELOW | HAS_LEFT | HAS_RIGHT
+# (Bits 11 to 27 and 31 to 56 are roles/turn.py's.)
+LEFT_TOLD = 1 << 28  # ASM-READY came from the left neighbour at this slice (or, at the start, a
+# module touches the left face): what INIT-LMAIN hands on as HAS_LEFT
+START_UP, START_SIDE = 1 << 29, 1 << 30  # an L-main of the start box: its L-child-1's (-2's)
+# report of what touches it outward, not yet in
+START = START_UP | START_SIDE
 
 MOVE_DIRECTION = int(Kind.MOVE_DIRECTION)
 PUSH_REQUEST = int(Kind.PUSH_ME)

@@ -397,7 +397,7 @@ class JunctionG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, self.tdir, self.rev, self.nfwd, self.nside)
-        nb = self.flags & VERTICAL | new_side(self.flags)
+        nb = self.flags & o.HAS_ABOVE | new_side(self.flags)  # (below: the PULLER senses)
         ctx.ask(self.side, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         ctx.stay_awake()
 
@@ -484,7 +484,7 @@ def child_question(c, ctx, face: int, body: tuple):
     if len(body) < 6:
         return None
     _, count, turn, rev, nfwd, nside = body[:6]
-    nb = body[6] if len(body) > 6 else 0  # the new row 1's tunnels above and below
+    nb = body[6] if len(body) > 6 else 0  # the new row 1's tunnels above and beside
     if (tag == J_SHARED and c.fwd == nfwd) or (tag == J_DUAL and isinstance(c, DualChild)):
         return ()  # told again (the reply was lost): it has its junction role already
     if tag == J_ROW1 and c.child == o.LCHILD2 and face == c.to_main():
@@ -626,7 +626,7 @@ class Puller(LMain):
         if nb & o.HAS_LEFT:
             # The inner tunnel's: beside it is its own old section, no column to wait for; the
             # rows its front makes have the outer tunnel's beside them (INIT-LMAIN).
-            self.flags |= o.ASM_LEFT
+            self.flags |= o.ASM_LEFT | o.LEFT_TOLD  # (told: the outer tunnel's J_SIDE)
         self.turn = count
         self.ofwd = ofwd
         self.oside = oside
@@ -736,7 +736,7 @@ class RightG(LMain):
         if side_k(m) >= 0:
             # The inner one: the rows its front makes have the outer one's beside them (a
             # middle one of three or more side by side: both).
-            self.flags |= _SIDE_INNER | o.HAS_LEFT | o.ASM_LEFT
+            self.flags |= _SIDE_INNER | o.HAS_LEFT | o.ASM_LEFT | o.LEFT_TOLD  # (told: J_SIDE)
         self.turn = count
         self.ofwd, self.oside = m.fwd, m.side
         self.gstat = o.MIDDLE
@@ -744,7 +744,7 @@ class RightG(LMain):
 
     def on_start(self, ctx) -> None:
         frame = (self.turn, 0, self.rev, self.fwd, self.side)
-        nb = self.flags & (VERTICAL | _SIDE_WAIT)
+        nb = self.flags & (o.HAS_ABOVE | _SIDE_WAIT)  # (below: the PULLER senses)
         if self.flags & _SIDE_WAIT:
             nb |= o.HAS_RIGHT  # the PULLER's row: the inner tunnel's beside it
         if self.flags & _SIDE_INNER:
@@ -1147,7 +1147,7 @@ def drop_outer(m, ctx, turn: int) -> None:
     neighbour in the old frame any more (beside them: the outer junction, or nothing)."""
     bit = toward(m, turn)
     if m.flags & bit:
-        m.flags &= ~bit
+        m.flags &= ~(bit | o.LEFT_TOLD) if bit == o.HAS_LEFT else ~bit
         if bit == o.HAS_RIGHT:
             m.flags |= o.DIS_SIDE
             ctx.cancel(m.side, o.DIS_READY)

@@ -6,6 +6,8 @@ with 2 x 2 cross-sections; in every slice, for even ``y`` and ``z``, the L-main
 at ``(x, y, z)``, L-child-1 above it at ``(x, y, z + 1)``, L-child-2 beside it at
 ``(x, y + 1, z)`` and a free module in the path space ``(x, y + 1, z + 1)``.
 The back slice has backend status, the front slice true-frontend status.
+The builder tells no L-main anything of its neighbours: each senses them itself
+when it starts (``orders.START``; docs/neighbours.md).
 The Waterflow baseline starts from the same cells, every module part of the body.
 """
 
@@ -49,17 +51,8 @@ def box(a: int, b: int, c: int) -> Layout:
         status = o.BACKEND if x == 0 else o.TRUE_FRONT if x == a - 1 else o.MIDDLE
         for y in range(0, b, 2):
             for z in range(0, c, 2):
-                nb = 0
-                if z + 2 < c:
-                    nb |= o.HAS_ABOVE
-                if z > 0:
-                    nb |= o.HAS_BELOW
-                if y > 0:
-                    nb |= o.HAS_LEFT
-                if y + 2 < b:
-                    nb |= o.HAS_RIGHT
                 cells.append((x, y, z))
-                roles.append(LMain(PX, PY, PZ, status, o.initial_flags(nb), initialized=True))
+                roles.append(LMain(PX, PY, PZ, status, o.START, initialized=True))
                 cells.append((x, y, z + 1))
                 roles.append(LChild1(status, PX, PY, PZ))
                 cells.append((x, y + 1, z))

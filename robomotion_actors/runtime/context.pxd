@@ -22,3 +22,4 @@ cdef class Context:
     cpdef tell(self, int face, kind, body=*)
     @cython.locals(c=cython.longlong, step=cython.longlong)
     cpdef bint touching(self, int face) except -1
+    cpdef bint on_ground(self, int face) except -1

@@ -1,8 +1,9 @@
 """The narrow window through which role logic acts on the world.
 
 A role may send on one of its faces, ask a neighbour a question (the protocol
-layer retransmits and correlates), sense its faces, ask whether a move is
-possible, and ask to move.  Nothing else: no positions, no ids of others, no
+layer retransmits and correlates), sense its faces (whether a module touches
+one; whether its down face is on the ground), ask whether a move is possible,
+and ask to move.  Nothing else: no positions, no ids of others, no
 world, no clock.
 """
 
@@ -12,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from protocols.messages import TELL
 
-from ..physics.lattice import DELTA
+from ..physics.lattice import DELTA, NZ, ZSTEP
 
 try:
     import cython
@@ -76,6 +77,13 @@ class Context:
             step = DELTA[face]
             return self._world.at(c + step) >= 0
         return self._pos[self._m.id] + DELTA[face] in self._occ
+
+    def on_ground(self, face: int) -> bool:
+        """Is this module's ``face`` on the ground (its down face, at the lowest level)?  A
+        physical sense, as :meth:`touching` is: the ground is the surface under ``z = 0``
+        (SPEC 1), the only surface a module rests on besides other modules.  It says nothing
+        of where the module is beyond that."""
+        return face == NZ and self._pos[self._m.id] < ZSTEP
 
     def contact_changed(self, face: int) -> bool:
         """Did the contact on ``face`` change (a module came, left or was replaced)
