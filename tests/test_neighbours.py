@@ -24,15 +24,17 @@ FRAME = (PX, PY, PZ)
 NX_OF_PX = o.back(PX)  # INIT-LMAIN comes from behind
 
 
-def _oracle(sim, sides, *, sideways: bool):
+def _oracle(sim, sides, *, sideways: bool, nfwd: int | None = None):
     """A ``should_stop`` that checks, at every step boundary, every L-main's neighbour bits that
     matter then against the world, and writes down each disagreement (it never stops the run).
     ``sideways``: check left and right too (runs without a turn, where the lanes stay the start
-    box's, side by side along ``y``)."""
+    box's, side by side along ``y``).  ``nfwd``: after a turn to it, keep left and right of the
+    new section's L-mains made by INIT-LMAIN (``beside``, checked by :func:`_beside` once the
+    run is over: the new section's lanes are where its L-mains are at the end)."""
     _, b, c = sides
     lanes = {(y, z) for y in range(0, b, 2) for z in range(0, c, 2)}
     wrong: list[str] = []
-    seen = {"steps": 0, "lmains": 0}
+    seen = {"steps": 0, "lmains": 0, "beside": []}
 
     def shift(cell, face, k=2):
         v = VECTORS[face]
@@ -57,6 +59,8 @@ def _oracle(sim, sides, *, sideways: bool):
                 wrong.append(f"t={t} {cell}: HAS_BELOW {bool(f & o.HAS_BELOW)}")
             if f & o.START or not r.complete:
                 continue  # (the reports not in: nothing uses above or right yet)
+            if type(r) is LMain and r.fwd == nfwd:
+                seen["beside"].append((t, cell, r.side, f & (o.HAS_LEFT | o.HAS_RIGHT)))
             # Above: a level above exists (turns keep the levels).
             if bool(f & o.HAS_ABOVE) != (z + 2 < c):
                 wrong.append(f"t={t} {cell} {type(r).__name__}: HAS_ABOVE {bool(f & o.HAS_ABOVE)}")
@@ -97,6 +101,26 @@ def _oracle(sim, sides, *, sideways: bool):
     return check, wrong, seen
 
 
+def _beside(sim, seen, nfwd: int) -> list[str]:
+    """Left and right of the new section's L-mains made by INIT-LMAIN, at every step: a lane of
+    the new section (where its L-mains stand along the new side axis at the end) two cells
+    along ``-side`` (left), ``side`` (right)."""
+    axis = 0 if VECTORS[nfwd][0] == 0 else 1  # the new side axis: x for a section along y
+    rows = {
+        unpack(sim.world.pos[m.id])[axis]
+        for m in sim.runtime.modules
+        if isinstance(m.role, LMain) and m.role.fwd == nfwd
+    }
+    wrong = []
+    for t, cell, side, f in seen["beside"]:
+        v = VECTORS[side][axis]
+        right = o.HAS_RIGHT if cell[axis] + 2 * v in rows else 0
+        left = o.HAS_LEFT if cell[axis] - 2 * v in rows else 0
+        if f != right | left:
+            wrong.append(f"t={t} {cell}: left/right {f}, lanes at {sorted(rows)}")
+    return wrong
+
+
 def _run(
     sides,
     tmp_path,
@@ -108,6 +132,7 @@ def _run(
     control=(),
     goal=None,
     sideways=True,
+    nfwd=None,
 ):
     spec = {
         "world": {"shape": "box", "sides": list(sides)},
@@ -120,11 +145,14 @@ def _run(
     if goal is not None:
         spec["run"]["goal"] = goal
     sim = Scenario.from_dict(spec).to_simulation()
-    check, wrong, seen = _oracle(sim, sides, sideways=sideways)
+    check, wrong, seen = _oracle(sim, sides, sideways=sideways, nfwd=nfwd)
     outcome = asyncio.run(sim.run(should_stop=check))
     m = outcome.metrics
     assert m["violations"] == 0 and not m["deadlock"] and m["front_skew"] <= 1, m
     assert seen["steps"] > 20 and seen["lmains"] > 0
+    if nfwd is not None:
+        assert seen["beside"], "no L-main of the new section seen"
+        wrong += _beside(sim, seen, nfwd)
     assert wrong == [], wrong[:10]
     return m
 
@@ -167,19 +195,30 @@ def test_turns_give_the_new_section_s_l_mains_the_right_neighbours(
 ):
     """L-shaped routes: below and above agree with the geometry at every step for every L-main
     of either section and of the junction; the backs come apart top-down and the fronts build
-    bottom-up in the new frame as in the old."""
+    bottom-up in the new frame as in the old; left and right of the new section's L-mains made
+    by INIT-LMAIN are its lanes (the junction's own rows and the old section's inner L-groups
+    keep what the turn protocol gives them, docs/turns.md)."""
     route = [{"direction": "+x", "length": first}, {"direction": leg, "length": 8}]
     control = [{"request": kind, "at_distance": first - 1}]
-    m = _run(sides, tmp_path, model=model, drop=drop, route=route, control=control, sideways=False)
+    nfwd = PY if leg == "+y" else NY
+    m = _run(
+        sides,
+        tmp_path,
+        model=model,
+        drop=drop,
+        route=route,
+        control=control,
+        sideways=False,
+        nfwd=nfwd,
+    )
     assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
 
 
-@pytest.mark.slow
 def test_the_cube_of_side_8_turns_with_every_l_main_knowing_its_neighbours(tmp_path):
     """The cube of side 8 (four by four tunnels) turns left: the oracle holds at every step."""
     route = [{"direction": "+x", "length": 3}, {"direction": "+y", "length": 8}]
     control = [{"request": "turn-left", "at_distance": 2}]
-    m = _run((8, 8, 8), tmp_path, route=route, control=control, sideways=False)
+    m = _run((8, 8, 8), tmp_path, route=route, control=control, sideways=False, nfwd=PY)
     assert [leg["done_at"] is not None for leg in m["route"]] == [True, True]
 
 
