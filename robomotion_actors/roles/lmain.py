@@ -147,7 +147,7 @@ class LMain(Role):
             # The start box, every neighbour in place: what touches the left face is the left
             # neighbour's L-child-2; the L-children report what touches them outward (up, to
             # the side) in their reply to INIT-LCHILD, asked here without waiting (the L-group
-            # stays complete; what needs the two reports waits for them: ``_unsure``).
+            # stays complete; what needs the two reports waits while ``START`` is set).
             if ctx.touching(OPPOSITE[self.side]):
                 self.flags |= o.HAS_LEFT | o.LEFT_TOLD
             else:
