@@ -621,8 +621,9 @@ class Puller(LMain):
         nb: int = 0,
     ) -> None:
         LMain.__init__(self, nfwd, nside, up, status, o.initial_flags(nb), False, rev)
-        self.flags |= nb & (_SIDE_WAIT | _LEFT_LATER)  # the outer tunnel's: the inner one's old
-        # section behind; the inner one's of a right turn: nobody to its left (yet)
+        # The outer tunnel's: the inner one's old section behind; the inner one's of a right
+        # turn: nobody to its left (yet).
+        self.flags |= nb & _SIDE_WAIT | (_LEFT_LATER if nb & _LEFT_LATER_WIRE else 0)
         if nb & o.HAS_LEFT:
             # The inner tunnel's: beside it is its own old section, no column to wait for; the
             # rows its front makes have the outer tunnel's beside them (INIT-LMAIN).
@@ -748,7 +749,7 @@ class RightG(LMain):
         if self.flags & _SIDE_WAIT:
             nb |= o.HAS_RIGHT  # the PULLER's row: the inner tunnel's beside it
         if self.flags & _SIDE_INNER:
-            nb |= _LEFT_LATER  # the inner one's PULLER row: nobody to its left until reversed
+            nb |= _LEFT_LATER_WIRE  # the inner one's PULLER row: nobody to its left until reversed
         ctx.ask(self.up, o.JUNCTION, (J_DUAL, *frame))
         ctx.ask(self.oside, o.JUNCTION, (J_ROW1, *frame, nb) if nb else (J_ROW1, *frame))
         LMain.on_start(self, ctx)
@@ -1352,8 +1353,10 @@ _SIDE_WAIT = 1 << 15  # L-main flags: the outer junction's (R0 or PULLER), waiti
 _GONE = 1 << 16  # L-main flags: J_GONE came
 _SIDE_INNER = 1 << 17  # L-main flags: the inner junction's G (tells J_GONE once clear)
 _GONE_K = 18  # L-main flags, 2 bits: k + 1 of the J_GONE being passed on (0: none)
-_LEFT_LATER = 1 << 20  # L-main flags: an inner junction's row with no tunnel to its left (its
-# own old section was there); once reversed, the outer tunnel's new section comes beside it
+_LEFT_LATER = 1 << 57  # L-main flags: an inner junction's row with no tunnel to its left (its
+# own old section was there); once reversed, the outer tunnel's new section comes beside it.
+# (Above the others: at bit 20 it shared a bit with a J_SIDE prep's state, ``_PREP``.)
+_LEFT_LATER_WIRE = 1 << 20  # the same in J_ROW1's neighbour int (32 bits on the wire)
 
 
 def beside_after_reversal(m: LMain, later: int) -> None:
