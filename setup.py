@@ -36,6 +36,12 @@ COMPILED = [
     "robomotion_actors.checks.monitors.connectivity",
     "robomotion_actors.checks.monitors.stability",
     "robomotion_actors.checks.monitors.skew",
+    # The Robomotion roles (the paper's algorithm: declarations in .pxd, the code as it reads).
+    "robomotion_actors.roles.orders",
+    "robomotion_actors.roles.free",
+    "robomotion_actors.roles.lchild",
+    "robomotion_actors.roles.lmain",
+    "robomotion_actors.roles.turn",
 ]
 
 DIRECTIVES = {
@@ -79,8 +85,49 @@ class OptionalBuildExt(build_ext):
             print(f"warning: compiled runtime not built ({why}); pure Python", file=sys.stderr)
 
 
+def _undeclared_slots() -> str | None:
+    """The first compiled role class whose ``__slots__`` (in its .py) are not exactly the
+    attributes its .pxd declares, or None.  Such a build would compile, but the class
+    would lack the attribute at run time: build none, pure Python, instead."""
+    import ast
+
+    for name in COMPILED:
+        path = name.replace(".", "/")
+        if not os.path.exists(path + ".pxd") or ".roles." not in name:
+            continue
+        declared: dict[str, set[str]] = {}
+        cls = None
+        with open(path + ".pxd") as f:
+            for line in f:
+                if line.startswith("cdef class "):
+                    cls = line.split()[2].split("(")[0].rstrip(":")
+                    declared[cls] = set()
+                elif cls is not None and line.startswith("    cdef public "):
+                    names = line.removeprefix("    cdef public ").split(",")  # "type a, b"
+                    declared[cls] |= {names[0].split()[-1], *(n.strip() for n in names[1:])}
+        with open(path + ".py") as f:
+            tree = ast.parse(f.read())
+        for node in tree.body:
+            if isinstance(node, ast.ClassDef) and node.name in declared:
+                slots: set[str] = set()
+                for item in node.body:
+                    if isinstance(item, ast.Assign) and any(
+                        isinstance(t, ast.Name) and t.id == "__slots__" for t in item.targets
+                    ):
+                        slots = set(ast.literal_eval(item.value))
+                if slots != declared.pop(node.name):
+                    return f"{path}.py: {node.name}.__slots__ differ from {path}.pxd"
+        if declared:
+            return f"{path}.pxd declares {sorted(declared)}, not in {path}.py"
+    return None
+
+
 def extensions() -> list[Extension]:
     if os.environ.get("ROBOMOTION_PURE"):
+        return []
+    undeclared = _undeclared_slots()
+    if undeclared is not None:
+        print(f"warning: compiled runtime not built ({undeclared}); pure Python", file=sys.stderr)
         return []
     try:
         from Cython.Build import cythonize

@@ -160,3 +160,15 @@ def test_large_robots_check_in_a_process_unless_checkpointed(tmp_path, monkeypat
     assert isinstance(checkpointed._new_monitor(), InvariantMonitor)
     small = Scenario.from_dict({"world": {"shape": "cube", "size": 4}}, "test").to_simulation()
     assert isinstance(small._new_monitor(), InvariantMonitor)
+
+
+def test_the_metrics_split_the_cpu_between_the_simulation_and_its_checks(tmp_path) -> None:
+    """``cpu_seconds`` is the simulation's process, ``checks_cpu_seconds`` the checks'
+    process (None when they ran in the simulation's); both are measured, not in the trace."""
+    data = {**FAULTY, "faults": {}, "run": {**FAULTY["run"], "max_steps": 30}}
+    _, here, trace_here = run(data, tmp_path, "local", process=False)
+    _, there, trace_there = run(data, tmp_path, "remote", process=True)
+    assert here.metrics["cpu_seconds"] > 0 and here.metrics["checks_cpu_seconds"] is None
+    assert there.metrics["cpu_seconds"] > 0 and there.metrics["checks_cpu_seconds"] > 0
+    assert {"cpu_seconds", "checks_cpu_seconds"} <= MEASURED
+    assert b"cpu_seconds" not in trace_here and trace_there == trace_here

@@ -154,18 +154,33 @@ def reversed_run(simulate, tmp_path, model, faults, at, steps, layout=None, **op
     from robomotion_actors.roles import lmain as lmain_module
 
     acted: list[tuple[int, int]] = []
-    original = lmain_module.LMain._reverse
+    original = lmain_module.LMain
 
-    def recording(self, ctx, count, came_from):
-        acted.append((ctx._m.id, count))
-        original(self, ctx, count, came_from)
+    class Recording(original):
+        # (A compiled LMain cannot be patched: every L-main of the run is a Recording one,
+        # those of the layout and those that free modules become, by lmain.LMain.)
+        __slots__ = ()
 
+        def _reverse(self, ctx, count, came_from):
+            acted.append((ctx._m.id, count))
+            original._reverse(self, ctx, count, came_from)
+
+    def recording(role):
+        if type(role) is not original:
+            return role
+        copy = Recording.__new__(Recording)
+        for name in original.__slots__:
+            setattr(copy, name, getattr(role, name))
+        return copy
+
+    layout = layout or cube(4)
+    layout.roles = [recording(r) for r in layout.roles]
     track = [0.0]
     trace = tmp_path / "reversal.jsonl"
-    lmain_module.LMain._reverse = recording
+    lmain_module.LMain = Recording
     try:
         sim, outcome = simulate(
-            layout or cube(4),
+            layout,
             model=model,
             seed=1,
             goal=None,
@@ -177,7 +192,7 @@ def reversed_run(simulate, tmp_path, model, faults, at, steps, layout=None, **op
             **options,
         )
     finally:
-        lmain_module.LMain._reverse = original
+        lmain_module.LMain = original
     return sim, outcome, track, verify_trace(trace), acted
 
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 import ast
 import asyncio
 import importlib
-import inspect
 import pkgutil
+from pathlib import Path
 
 import pytest
 
@@ -363,7 +363,9 @@ def test_role_modules_import_only_geometry_rule_names_the_actor_base_and_the_pro
     modules = list(role_modules())
     assert {m.__name__.rsplit(".", 1)[1] for m in modules} >= {"free", "lchild", "lmain", "orders"}
     for module in modules:
-        tree = ast.parse(inspect.getsource(module))
+        # (The source beside the module: a compiled one has no source of its own to inspect.)
+        source = Path(module.__file__).with_name(module.__name__.rsplit(".", 1)[1] + ".py")
+        tree = ast.parse(source.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
                 name = node.module or ""

@@ -33,7 +33,16 @@ from .builders import Layout
 from .controller import Controller, TunnelOf, tunnel_of_cell
 from .route import Route
 
-MEASURED = frozenset({"wall_seconds", "peak_rss_bytes", "messages_per_second", "moves_per_second"})
+MEASURED = frozenset(
+    {
+        "wall_seconds",
+        "cpu_seconds",
+        "checks_cpu_seconds",
+        "peak_rss_bytes",
+        "messages_per_second",
+        "moves_per_second",
+    }
+)
 MONITOR_PROCESS_MODULES = 20_000
 """From this many modules up, the invariant checks run in a process of their own, beside
 the simulation, when the machine has a second core (the same violations, the same run)."""
@@ -90,6 +99,7 @@ class RunState:
     pending: set[int] = field(default_factory=set)  # cells changed since the last check
     violations: list[Violation] = field(default_factory=list)
     wall: float = 0.0  # wall seconds of the earlier sessions of a resumed run
+    cpu: float = 0.0  # CPU seconds of this process in the earlier sessions of a resumed run
     route: Route | None = None  # the legs done and the current one (a run with a route)
 
 
@@ -216,6 +226,7 @@ class Simulation:
         world, rt = self.world, self.runtime
         n = world.n
         started = time.perf_counter()
+        cpu_started = time.process_time()
         fresh = self.state is None
         if self.trace is None and self.trace_path:
             self.trace = TraceWriter(self.trace_path, self.seed, self.scenario)
@@ -258,8 +269,10 @@ class Simulation:
                         interrupted = True
                         if checkpoints is not None:
                             st.wall += time.perf_counter() - started
+                            st.cpu += time.process_time() - cpu_started
                             started = time.perf_counter()
                             checkpoints.save(self)
+                            cpu_started = time.process_time()
                         break
                     moves = await rt.advance()
                     t = st.t = rt.t
@@ -301,15 +314,24 @@ class Simulation:
                         rt.heal()
                     if checkpoints is not None and t % checkpoints.every == 0:
                         st.wall += time.perf_counter() - started
+                        st.cpu += time.process_time() - cpu_started
                         started = time.perf_counter()
                         checkpoints.save(self)
+                        cpu_started = time.process_time()
             if monitor is not None and st.pending:
                 violations.extend(monitor.check(t, st.pending))
             if isinstance(monitor, MonitorProcess):
                 violations.extend(monitor.finish())  # (every check so far returned none)
             wall = st.wall + time.perf_counter() - started
+            cpu = st.cpu + time.process_time() - cpu_started
             far = st.route.distance if st.route is not None else (world.sum_x - x0) / n
             metrics = self.metrics(t, far, reached, violations, wall)
+            # The CPU of this process in the run, and of the checks' own process if they
+            # ran in one (None: they ran in this one, and are in ``cpu_seconds``).
+            metrics["cpu_seconds"] = cpu
+            metrics["checks_cpu_seconds"] = (
+                monitor.cpu_seconds if isinstance(monitor, MonitorProcess) else None
+            )
             metrics["deadlock"] = deadlock is not None
             if st.route is not None:
                 metrics["route"] = st.route.record()

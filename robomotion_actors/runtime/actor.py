@@ -21,15 +21,15 @@ HOW = {MOVED: "moved", PUSHED: "pushed", PULLED: "pulled", DENIED: "denied", ABO
 class Role:
     """What a module does.  A role reacts to messages and ticks through its
     :class:`Context` only: it never sees positions, the world, the clock or the
-    transport.  Subclasses keep constant-size state in ``__slots__``."""
+    transport.  Subclasses keep constant-size state in ``__slots__``.
+
+    In the compiled build this is an extension type whose ``on_*`` methods the
+    runtime calls as C calls (``actor.pxd``); the Robomotion roles are extension
+    types too (their attributes declared in ``roles/*.pxd``), and a Python subclass
+    of any of them works as with plain classes: its overrides are what is called."""
 
     __slots__ = ()
     name = "role"
-    ticks = False  # does the role have an ``on_tick``? (set for each subclass)
-
-    def __init_subclass__(cls, **kwargs) -> None:
-        super().__init_subclass__(**kwargs)
-        cls.ticks = cls.on_tick is not Role.on_tick
 
     def on_start(self, ctx: Context) -> None:
         """The module has just taken this role."""
@@ -54,9 +54,34 @@ class Role:
 
     def state(self) -> tuple:
         """The role's whole state as a flat tuple (for tests and the viewer)."""
-        mro = reversed(type(self).__mro__)
-        names = [s for cls in mro for s in cls.__dict__.get("__slots__", ())]
-        return tuple(getattr(self, s) for s in names)
+        return tuple(getattr(self, s) for s in _slot_names(type(self)))
+
+    def __reduce__(self):
+        # Pickled (checkpoints) by its slots, by name, and the ``__dict__`` of a subclass
+        # that has one: the same for a plain class, a compiled one and a Python subclass of
+        # a compiled one (Cython's own pickling would miss the subclass's slots).
+        slots = {}
+        for s in _slot_names(type(self)):
+            try:
+                slots[s] = getattr(self, s)
+            except AttributeError:  # (a slot never set)
+                pass
+        return (_restore, (type(self), slots, getattr(self, "__dict__", None)))
+
+
+def _slot_names(cls: type) -> list[str]:
+    """The names in the ``__slots__`` of ``cls`` and its bases, the base's first."""
+    return [s for c in reversed(cls.__mro__) for s in c.__dict__.get("__slots__", ())]
+
+
+def _restore(cls: type, slots: dict, extra: dict | None) -> Role:
+    """A pickled role back (see ``Role.__reduce__``)."""
+    role = cls.__new__(cls)
+    for name, value in slots.items():
+        setattr(role, name, value)
+    if extra:
+        role.__dict__.update(extra)
+    return role
 
 
 class Module:

@@ -7,7 +7,7 @@ from protocols.qr cimport Endpoint
 from ..physics.authority cimport Authority
 from ..physics.world cimport World
 
-from .actor cimport Module
+from .actor cimport Module, Role
 from .context cimport Context
 
 
@@ -45,7 +45,7 @@ cdef class Runtime:
     @cython.locals(mail=list)
     cpdef bint _land(self, Module m, int face, env) except -1
     @cython.locals(ctx=Context, mail=list, how=cython.longlong, ep=Endpoint, i=Py_ssize_t,
-                   face=int, env=tuple)
+                   face=int, env=tuple, role=Role)
     cpdef turn(self, Module m)
     cpdef wake_later(self, Module m)
     cpdef pause(self, Module m, steps)

@@ -266,7 +266,8 @@ class Runtime:
         m.ticks += 1
         if m.moved:
             how, m.moved = m.moved, 0
-            m.role.on_moved(ctx, how)
+            role = m.role
+            role.on_moved(ctx, how)
         mail = m.mail
         if mail:
             # (A move during the loop clears the mailbox in place, which ends it:
@@ -277,15 +278,15 @@ class Runtime:
                 env = mail[i + 1]
                 i += 2
                 if env[0] == TELL:
-                    m.role.on_tell(ctx, face, env[1], env[3])
+                    role = m.role  # (read again: a message may have changed it)
+                    role.on_tell(ctx, face, env[1], env[3])
                 else:
                     ep = m.ep or self.endpoint(m)
                     dispatch(ep, m.role, ctx, face, env, ctx.send)
                     self._remembered[m.id] = ep.remembered
             m.mail = None
         role = m.role
-        if role.ticks:
-            role.on_tick(ctx)
+        role.on_tick(ctx)
         self._sensed[m.id] = 0
         ep = m.ep
         if ep is not None and ep.pending:

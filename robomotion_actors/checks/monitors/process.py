@@ -27,6 +27,7 @@ import multiprocessing
 import pickle
 import signal
 import struct
+import time
 from array import array
 from collections.abc import Iterable, Mapping
 
@@ -57,6 +58,7 @@ class MonitorProcess:
         self.pid: int = self._proc.pid  # (kept after it is stopped)
         child.close()
         self._finished: list[Violation] | None = None
+        self.cpu_seconds: float | None = None  # the child's CPU time (known after finish)
         try:
             cells = array("q", occ.keys())
             ids = array("q", occ.values())
@@ -93,12 +95,13 @@ class MonitorProcess:
             return self._finished
         try:
             self._conn.send_bytes(_HEADER.pack(_END, 0, 0))
-            status, payload = pickle.loads(self._conn.recv_bytes())
+            status, payload, cpu = pickle.loads(self._conn.recv_bytes())
         except (OSError, EOFError):
             self._fail()
         self.close()
         if status != "ok":
             raise MonitorError(f"the monitor process failed: {payload}")
+        self.cpu_seconds = cpu
         self._finished = payload
         return payload
 
@@ -169,7 +172,8 @@ def _serve(conn, n: int) -> None:
                 found.extend(monitor.check(step, set(cells)))
             except Exception as exc:  # reported at the end, with what the run did
                 error = f"{type(exc).__name__}: {exc}"
-        reply = ("ok", found) if error is None else ("error", error)
+        cpu = time.process_time()  # (all of the child's CPU: it started afresh)
+        reply = ("ok", found, cpu) if error is None else ("error", error, cpu)
         conn.send_bytes(pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL))
     finally:
         conn.close()
