@@ -40,8 +40,8 @@ def test_a_live_reversal_is_sent_acknowledged_and_turns_the_robot_back():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["turn", "left", CUBE20], "five tunnels wide"),  # 10 x 10 tunnels: not built
-        (["turn", "right", CUBE20], "five tunnels wide"),
+        (["turn", "left", CUBE20], "six tunnels wide"),  # 10 x 10 tunnels: not built
+        (["turn", "right", CUBE20], "six tunnels wide"),
         (["turn", "up"], "choose left or right"),
         (["reverse", "--times", "0"], "--times must be at least 1"),
         (["reverse", "--every", "0"], "--every > 0"),

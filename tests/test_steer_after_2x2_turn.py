@@ -127,24 +127,25 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
 
 def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
-    box a x 4 x 4 (tests/test_steer_around_turns.py runs them); of a box a x 4 x 6 a turn
-    (tests/test_turns_grid.py) and one reversal after it, not a second turn (one line); the
-    controller likewise, live."""
+    box a x 4 x 4 (tests/test_steer_around_turns.py runs them), and of a box a x 4 x 6 too (any
+    robot up to five by five); of a box a x 4 x 12 (two by six) a turn and nothing after it (one
+    line); the controller likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
 
-    world = {"world": {"shape": "box", "sides": [8, 4, 4]}}
-    for requests in (
-        ["turn-left", "reverse"],
-        ["reverse", "turn-right", "reverse"],
-        ["turn-left", "reverse", "turn-right"],
-        ["turn-left", "turn-left"],
-    ):
-        control = [{"request": r, "at": 3 + 10 * i} for i, r in enumerate(requests)]
-        Scenario.from_dict({**world, "control": control})
-    taller = {"world": {"shape": "box", "sides": [8, 4, 6]}}
+    for sides in ([8, 4, 4], [8, 4, 6]):
+        world = {"world": {"shape": "box", "sides": sides}}
+        for requests in (
+            ["turn-left", "reverse"],
+            ["reverse", "turn-right", "reverse"],
+            ["turn-left", "reverse", "turn-right"],
+            ["turn-left", "turn-left"],
+        ):
+            control = [{"request": r, "at": 3 + 10 * i} for i, r in enumerate(requests)]
+            Scenario.from_dict({**world, "control": control})
+    taller = {"world": {"shape": "box", "sides": [8, 4, 12]}}
     Scenario.from_dict({**taller, "control": [{"request": "turn-left", "at": 3}]})
-    with pytest.raises(ValueError, match="one or two high, only"):
+    with pytest.raises(ValueError, match="the larger ones turn once, with no other request"):
         Scenario.from_dict(
             {
                 **taller,
@@ -159,8 +160,7 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     for kind in kinds:
         ctl.request(kind)
     assert [r["request"] for r in ctl.records()] == kinds
-    tall = Simulation(box(8, 4, 6), seed=1, goal=None, max_steps=10).controller
+    tall = Simulation(box(8, 4, 12), seed=1, goal=None, max_steps=10).controller
     tall.request("turn-left")
-    tall.request("reverse")  # one reversal after the turn, up to four by four
-    with pytest.raises(ControlError, match="one or two high, only"):
-        tall.request("turn-left")
+    with pytest.raises(ControlError, match="the larger ones turn once, with no other request"):
+        tall.request("reverse")

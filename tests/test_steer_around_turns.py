@@ -26,10 +26,11 @@ from matrix import DROP_IDS, DROPS
 from test_roles import FakeContext
 
 from robomotion_actors.checks.replay import verify_trace
-from robomotion_actors.physics.lattice import NX, PX, PY, PZ
+from robomotion_actors.physics.lattice import NX, NY, NZ, PX, PY, PZ
 from robomotion_actors.roles import LMain
 from robomotion_actors.roles import lmain as lm
 from robomotion_actors.roles import orders as o
+from robomotion_actors.roles import turn as turn_roles
 from robomotion_actors.roles.lchild import LChild1
 from robomotion_actors.runs.builders import cube
 from robomotion_actors.runs.scenario import Scenario
@@ -41,11 +42,14 @@ MODELS, IDS = DROPS, DROP_IDS
 TURNS = ["turn-left", "turn-right"]
 
 
-def route(family: str, sides, model: str, drop: float, turn: str, tmp_path, seed: int = 1):
+def route(
+    family: str, sides, model: str, drop: float, turn: str, tmp_path, seed: int = 1, sims=None
+):
     """One run of the routes sweep's ``family`` (its legs and requests, ``route_plan``), with a
     trace: asserts it clean (every leg done, every request acknowledged, no violation, no
     deadlock, front skew at most 1, the trace verifies, and a route ending with a reversal back
-    in at most 1.5 times the steps of the leg before); its metrics."""
+    in at most 1.5 times the steps of the leg before); its metrics (the simulation appended to
+    ``sims`` if given)."""
     legs, requests, back = route_plan(family, turn)
     s = Scenario.from_dict(
         {
@@ -58,6 +62,8 @@ def route(family: str, sides, model: str, drop: float, turn: str, tmp_path, seed
     )
     trace = tmp_path / "route.jsonl"
     sim = s.to_simulation(trace_path=str(trace))
+    if sims is not None:
+        sims.append(sim)
     m = asyncio.run(sim.run()).metrics
     assert m["violations"] == 0 and not m["deadlock"], m["violations"]
     assert m["front_skew"] <= 1
@@ -236,3 +242,123 @@ def test_a_grid_of_tunnels_reverses_after_its_turn(sides, model, drop, turn, tmp
     back in at most 1.5 times the steps of the way out (``route``)."""
     m = route("reverse-after-turn", sides, model, drop, turn, tmp_path)
     assert [c["request"] for c in m["control"]] == [turn, "reverse"]
+
+
+# -- any request around the turn of any robot that turns (issue 7; docs/turns.md "Requests
+# around the turns of the larger robots") --------------------------------------------------------
+
+
+# Each family's requests: (reversals, turns).
+COUNTS = {
+    "reverse-after-turn": (1, 1),
+    "turn-reverse-reverse": (2, 1),
+    "u": (1, 2),
+    "s": (1, 2),
+    "turn-after-reversal": (2, 1),
+    "turn-reverse-turn": (1, 2),
+}
+
+
+def acted_once(sim, family: str) -> None:
+    """Every L-main of the robot acted on each request of ``family`` once (a route that ends
+    with a turn: the L-mains of that turn's old section, not yet come round, have not)."""
+    mains = [x.role for x in sim.runtime.modules if isinstance(x.role, LMain)]
+    reversals, turns = COUNTS[family]
+    if route_plan(family, "turn-left")[2]:
+        assert mains and {(r.rev, r.turn) for r in mains} == {(reversals, turns)}
+    else:
+        assert mains and {(r.rev, r.turn) for r in mains} <= {
+            (reversals, turns - 1),
+            (reversals, turns),
+        }
+        assert any(r.turn == turns for r in mains)
+
+
+@pytest.mark.parametrize("turn", TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_five_tunnels_side_by_side_reverse_after_their_turn(model, drop, turn, tmp_path):
+    """Box 8 x 10 x 2 (five lanes: the reversal was refused beyond four by four): +x 3, the turn
+    after 2 units, 4 along the new axis, reversed, 4 back: clean (``route``), every L-main
+    reversed once and turned once."""
+    sims: list = []
+    route("reverse-after-turn", (8, 10, 2), model, drop, turn, tmp_path, sims=sims)
+    acted_once(sims[0], "reverse-after-turn")
+
+
+@pytest.mark.parametrize("turn", TURNS, ids=["left", "right"])
+@pytest.mark.parametrize("family", ["u", "s", "turn-after-reversal"])
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_three_tunnels_side_by_side_turn_again_and_turn_after_a_reversal(
+    family, model, drop, turn, tmp_path
+):
+    """Box 8 x 6 x 2 (three lanes: refused after a turn but one reversal): a second turn the
+    same way (U) and the other way (S), each then reversed; and reversed, turned, reversed
+    again: clean."""
+    sims: list = []
+    route(family, (8, 6, 2), model, drop, turn, tmp_path, sims=sims)
+    acted_once(sims[0], family)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("turn", TURNS, ids=["left", "right"])
+@pytest.mark.parametrize("family", ["turn-reverse-reverse", "turn-reverse-turn"])
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_a_grid_of_tunnels_reverses_twice_or_turns_again_after_its_turn(
+    family, model, drop, turn, tmp_path
+):
+    """Box 8 x 6 x 4 (three by two tunnels): the turn, reversed, reversed again (the last leg
+    back along the new axis in time); the turn, reversed, a left turn: clean."""
+    sims: list = []
+    route(family, (8, 6, 4), model, drop, turn, tmp_path, sims=sims)
+    acted_once(sims[0], family)
+
+
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_four_tunnels_side_by_side_turn_right_reverse_and_turn_left(model, drop, tmp_path):
+    """Box 8 x 8 x 2: a right turn, reversed (facing the new axis back, the L-children-2 at the
+    old forward), then a left turn, toward the old backward: the prep across reaches the
+    innermost lane's first junction row (a right turn's ``R0``, ``RightG``), which once its old
+    section was gone still dropped every JUNCTION answer, so the prep waited for ever and the
+    second turn never came (every seed, every model): clean."""
+    sims: list = []
+    route("turn-reverse-turn", (8, 8, 2), model, drop, "turn-right", tmp_path, sims=sims)
+    acted_once(sims[0], "turn-reverse-turn")
+
+
+def test_a_right_turns_first_row_answers_a_later_turns_prep_once_its_old_section_is_gone():
+    """``RightG`` (a right turn's ``R0``) drops the JUNCTION answers of its own junction while
+    the old section is still behind it; once it is gone, an answer to a J_GPREP it passed on
+    ahead along its tunnel is taken (the prep's state: 1 asked, 2 yes)."""
+    front = LMain(PX, PY, PZ, o.TRUE_FRONT, o.initial_flags(0), initialized=True)
+    for gstat, state in ((o.MIDDLE, 1), (-1, 2)):
+        r = turn_roles.RightG(front, NY, 1, o.RIGHT)
+        r.gstat = gstat
+        turn_roles._set_bits(r, turn_roles._GPA, 1)
+        r.on_reply(FakeContext(touching=(NY, PX, PZ)), r.fwd, o.JUNCTION, (1,))
+        assert turn_roles._side_state(r, turn_roles._GPA) == state
+
+
+def test_a_back_clear_answer_from_before_a_reversal_is_not_taken_by_the_next_check():
+    """An L-child-1 of a backend asks its path module BACK-CLEAR; the answer (clear) comes, but
+    before the check asks again the L-group reverses (a frontend), and much later, reversed
+    again, is a backend once more.  Its next check asks the path module again: the answer kept
+    from before was taken at once, with a module then behind the path space (on its way in from
+    behind this L-child), which was left cut off (box 8 x 8 x 8, reversed, turned right,
+    reversed, asynchronous, drop 0.3, seed 1: 1030 violations).  A module arriving behind it
+    likewise makes it ask again."""
+    child = LChild1(o.BACKEND, PX, PY, PZ, 0)
+    ctx = FakeContext(touching=(PY,))  # its path module there, nobody behind
+    assert child.on_question(ctx, NZ, o.READY_TO_DIS, (1,)) is None
+    assert ctx.asked == [(PY, o.BACK_CLEAR, (PX,))]
+    child.on_reply(ctx, PY, o.BACK_CLEAR, (1,))
+    for status, fwd, rev in ((o.TRUE_FRONT, NX, 1), (o.BACKEND, PX, 2)):
+        child.on_question(ctx, NZ, o.INIT_LCHILD, (o.LCHILD1, status, fwd, PY, PZ, rev))
+        child.on_tick(ctx)
+    ctx = FakeContext(touching=(PY,))
+    assert child.on_question(ctx, NZ, o.READY_TO_DIS, (1,)) is None
+    assert ctx.asked == [(PY, o.BACK_CLEAR, (PX,))]
+    child.on_reply(ctx, PY, o.BACK_CLEAR, (1,))
+    child.on_tick(FakeContext(touching=(PY, NX), changed=(NX,)))  # somebody came behind it
+    ctx = FakeContext(touching=(PY,))  # and went on, behind the path space
+    assert child.on_question(ctx, NZ, o.READY_TO_DIS, (1,)) is None
+    assert ctx.asked == [(PY, o.BACK_CLEAR, (PX,))]

@@ -137,10 +137,14 @@ def test_the_routes_sweep_of_runs_steering_plans_and_checks_each_family():
     assert [d for d, _ in legs] == ["+x", "-x", "-y", "+y"] and back
     assert [k for k, _ in requests] == ["reverse", "turn-left", "reverse"]
     assert route_plan("turn-reverse-turn", "turn-left")[0][-1] == ("+x", 4)
+    legs, requests, back = route_plan("turn-reverse-reverse", "turn-right")
+    assert legs == [("+x", 3), ("-y", 4), ("+y", 4), ("-y", 4)] and back
+    assert [k for k, _ in requests] == ["turn-right", "reverse", "reverse"]
     assert route_plan("l", "turn-right") == ([("+x", 3), ("-y", 8)], [("turn-right", 2)], False)
     assert set(ROUTES) == {
         "l",
         "reverse-after-turn",
+        "turn-reverse-reverse",
         "u",
         "s",
         "turn-after-reversal",

@@ -254,38 +254,38 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"world": {"size": 12}, "control": [{"request": "turn-left", "at": 3}]}, "five tunnels"),
+        ({"world": {"size": 14}, "control": [{"request": "turn-left", "at": 3}]}, "six tunnels"),
         (
             {
                 "world": {"shape": "box", "sides": [8, 2, 20]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "five high",
+            "six high",
         ),
         (
             {
                 "world": {"shape": "box", "sides": [8, 20, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "five tunnels wide",
+            "six tunnels wide",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 4, 12]},
+                "world": {"shape": "box", "sides": [8, 4, 14]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "five tunnels wide and five high",
+            "six tunnels wide and six high",
         ),
     ],
     ids=[
         "cube",
         "ten-stacked",
         "ten-side-by-side",
-        "two-by-six",
+        "two-by-seven",
     ],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot of up to five by five tunnels (what may come before or after
+    """Turns are built for a robot of up to six by six tunnels (what may come before or after
     them: tests/test_turn_after_reversal.py and the others): anything else is a one-line
     ScenarioError, not a run that never turns."""
     with pytest.raises(ScenarioError) as info:
@@ -422,8 +422,9 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two turns
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
-    tunnels (tests/test_steer_around_turns.py); four stacked turn once and reverse once after it,
-    and ten stacked are refused a turn, in one line."""
+    tunnels (tests/test_steer_around_turns.py), and any robot up to five by five, four stacked and
+    five side by side among them; six by two tunnels turn and are refused any other request after
+    it, and ten stacked are refused a turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -449,18 +450,32 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
                     "control": [{"request": r, "at": 5 + 10 * i} for i, r in enumerate(control)],
                 }
             )
-    # four stacked turn (tests/test_turns_grid.py), reverse once after it, and nothing else
-    stacked = Simulation(box(8, 2, 8), seed=1, goal=None, max_steps=10).controller
-    stacked.request("turn-left")
-    stacked.request("reverse")
+    # four stacked and five side by side (up to five by five): any request around a turn too
+    # (tests/test_steer_around_turns.py); six by two turns, with no other request (not swept)
+    for sides in ((8, 2, 8), (8, 10, 2)):
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("turn-left", "reverse", "reverse", "turn-right"):
+            ctl.request(kind)
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("reverse", "turn-left", "turn-left"):
+            ctl.request(kind)
+    six = Simulation(box(8, 12, 4), seed=1, goal=None, max_steps=10).controller
+    six.request("turn-left")
     for kind in ("reverse", "turn-left"):
         with pytest.raises(ControlError, match="a request after a turn is built"):
-            stacked.request(kind)
-    stacked = Simulation(box(8, 2, 8), seed=1, goal=None, max_steps=10).controller
-    stacked.request("reverse")
+            six.request(kind)
+    six = Simulation(box(8, 12, 4), seed=1, goal=None, max_steps=10).controller
+    six.request("reverse")
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
-        stacked.request("turn-left")
-    with pytest.raises(ControlError, match="up to five tunnels wide and five high"):
+        six.request("turn-left")
+    # (The routes sweep's --unbuilt: a controller told to send what it would refuse, to try it.)
+    tried = Simulation(
+        box(8, 12, 4), seed=1, goal=None, max_steps=10, controller_options={"unbuilt": True}
+    ).controller
+    for kind in ("reverse", "turn-left", "turn-left"):
+        tried.request(kind)
+    assert [r["request"] for r in tried.records()] == ["reverse", "turn-left", "turn-left"]
+    with pytest.raises(ControlError, match="up to six tunnels wide and six high"):
         Simulation(box(8, 2, 20), seed=1, goal=None, max_steps=10).controller.request("turn-left")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")

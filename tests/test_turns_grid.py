@@ -66,41 +66,67 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
     check_turned(sides, kind, *run, ends=3)
 
 
-def test_turns_of_up_to_four_by_four_tunnels_are_accepted_and_one_reversal_after_them():
-    """The scenario takes a turn of the cube of side 8 and of a box a x 6 x 4, and one reversal
-    after it (tests/test_steer_around_turns.py runs it), but no other request after it (not
-    tried), nor a turn of the cube of side 12 (six by six tunnels); five by four turns, with
-    nothing after it."""
+def test_turns_up_to_five_by_five_take_any_request_around_them_six_by_six_turn_once():
+    """The scenario takes any request around a turn (a reversal, two, a second turn, a turn
+    after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four and of the cube
+    of side 10 (tests/test_steer_around_turns.py runs them); of six by anything two or more a
+    turn, with no other request around it (not swept); of a line of six to eight, one reversal
+    after its turn."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
-    for world in ({"size": 8}, {"shape": "box", "sides": [8, 6, 4]}):
-        Scenario.from_dict({"world": world, "control": [turn, reverse]})
-        for control in (
-            [turn, {"request": "turn-right", "at": 90}],
-            [turn, reverse, {"request": "reverse", "at": 120}],
-            [{"request": "reverse", "at": 3}, {"request": "turn-left", "at": 90}],
-        ):
+    around = (
+        [turn, reverse],
+        [turn, {"request": "turn-right", "at": 90}],
+        [turn, reverse, {"request": "reverse", "at": 120}],
+        [{"request": "reverse", "at": 3}, {"request": "turn-left", "at": 90}],
+    )
+    for world in (
+        {"size": 8},
+        {"size": 10},
+        {"shape": "box", "sides": [8, 6, 4]},
+        {"shape": "box", "sides": [8, 10, 8]},
+    ):
+        for control in around:
+            Scenario.from_dict({"world": world, "control": control})
+    for world in ({"size": 12}, {"shape": "box", "sides": [8, 12, 4]}):
+        Scenario.from_dict({"world": world, "control": [turn]})
+        for control in around:
             Scenario.from_dict({"world": world, "control": control[:1]})
-            with pytest.raises(ValueError, match="is built for"):
+            with pytest.raises(ValueError, match="up to five tunnels wide and five high, only"):
                 Scenario.from_dict({"world": world, "control": control})
-    five = {"shape": "box", "sides": [8, 10, 8]}
-    Scenario.from_dict({"world": five, "control": [turn]})
-    with pytest.raises(ValueError, match="is built for"):
-        Scenario.from_dict({"world": five, "control": [turn, reverse]})
-    with pytest.raises(ValueError, match="up to five tunnels wide and five high"):
-        Scenario.from_dict({"world": {"size": 12}, "control": [{"request": "turn-right", "at": 3}]})
+    # A line of six to eight: one reversal after its turn, nothing else around it (eight side by
+    # side, turned right, reversed and turned left, stopped: docs/turns.md).
+    for sides in ([8, 16, 2], [8, 2, 16], [8, 12, 2]):
+        world = {"shape": "box", "sides": sides}
+        Scenario.from_dict({"world": world, "control": around[0]})
+        for control in around[1:]:
+            with pytest.raises(ValueError, match="reverses once after its turn"):
+                Scenario.from_dict({"world": world, "control": control})
+    with pytest.raises(ValueError, match="up to six tunnels wide and six high"):
+        Scenario.from_dict({"world": {"size": 14}, "control": [{"request": "turn-right", "at": 3}]})
 
 
-def test_turns_of_up_to_five_by_five_and_lines_of_eight_are_accepted_not_more():
-    """Beyond four by four the scenario takes what the sweeps ran clean (up to five by five, the
-    cube of side 10 among them, since its prep asks up and across at once; one tunnel high or
-    wide and up to eight the other way), not six by anything two or more (not run) nor nine in
-    a line."""
+def test_turns_of_up_to_six_by_six_and_lines_of_eight_are_accepted_not_more():
+    """Beyond four by four the scenario takes what the sweeps ran clean (up to six by six, the
+    cubes of side 10 and 12 among them; one tunnel high or wide and up to eight the other way),
+    not seven by anything two or more (not run) nor nine in a line."""
     turn_at = [{"request": "turn-left", "at": 3}]
-    for sides in ([8, 10, 2], [8, 2, 10], [8, 10, 8], [8, 8, 10], [8, 10, 10], [8, 16, 2]):
+    for sides in (
+        [8, 10, 2],
+        [8, 2, 10],
+        [8, 10, 8],
+        [8, 8, 10],
+        [8, 10, 10],
+        [8, 16, 2],
+        [8, 12, 10],
+        [8, 4, 12],
+        [8, 12, 6],
+        [8, 12, 12],
+    ):
         Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
-    Scenario.from_dict({"world": {"size": 10}, "control": turn_at})
-    for sides in ([8, 12, 10], [8, 4, 12], [8, 12, 6], [8, 18, 2], [8, 2, 18]):
-        with pytest.raises(ValueError, match="up to five tunnels wide and five high"):
+    for size in (10, 12):
+        Scenario.from_dict({"world": {"size": size}, "control": turn_at})
+    for sides in ([8, 14, 4], [8, 4, 14], [8, 14, 14], [8, 18, 2], [8, 2, 18]):
+        with pytest.raises(ValueError, match="up to six tunnels wide and six high"):
             Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
 
 
@@ -216,6 +242,29 @@ def test_the_cube_of_side_10_turns_and_travels_on_in_twenty_five_aligned_tunnels
     frame, their ends at most three rows apart.  (Its prep, asked level after level, outlasted the
     watchdog: synchronous, drop 0.3, seed 2, right; seed 1 here.)"""
     sides = (8, 10, 10)
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run, ends=3)
+
+
+# -- six by anything: the cube of side 12's cross-section ----------------------------------------
+
+
+SIX = [("serial", {}), ("synchronous", {}), ("asynchronous", {"drop": 0.3})]
+
+
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(
+    ("model", "faults"), SIX, ids=["serial", "synchronous", "asynchronous-drop-0.3"]
+)
+def test_six_tunnels_side_by_side_two_high_turn_and_travel_on_aligned(
+    model, faults, kind, leg, tmp_path
+):
+    """Box 8 x 12 x 4 (six by two tunnels, refused before: the cheapest turn of six or more one
+    way and two or more the other; lane 5's prep across carries countdown 10), +x 3, then 8 along
+    the new axis: lane ``k``'s junctions at ``d + 2 k``, both levels of each at one slice, and
+    afterwards each of the twelve tunnels in its own cross-section of the new frame, their ends
+    at most three rows apart (lane 5's new section began ten rows behind lane 0's)."""
+    sides = (8, 12, 4)
     run = turned_route(sides, model, faults, tmp_path, kind, leg)
     check_turned(sides, kind, *run, ends=3)
 

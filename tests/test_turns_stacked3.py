@@ -78,16 +78,20 @@ def test_three_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
         assert max(ends) - min(ends) <= 2, ys
 
 
-def test_three_stacked_tunnels_may_turn_and_four_turn_once():
-    """The scenario takes a turn of a box a x 2 x 6, and any request around it (a reversal after
-    it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py); a turn of
-    a x 2 x 8 (tests/test_turns_grid.py) and one reversal after it, not a second turn (not
-    tried)."""
+def test_stacked_tunnels_may_turn_and_take_any_request_around_it_up_to_five():
+    """The scenario takes a turn of a box a x 2 x 6 up to a x 2 x 10, and any request around it
+    (a reversal after it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py,
+    the sweeps of docs/turns.md); of a x 2 x 16 a turn and one reversal after it; of a x 4 x 12
+    (six stacked two wide) a turn and nothing after it (not swept)."""
     for sides, control in (
         ([8, 2, 6], [("turn-left", 3)]),
         ([8, 2, 6], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]),
         ([8, 2, 8], [("turn-left", 3)]),
         ([8, 2, 8], [("turn-left", 3), ("reverse", 90)]),
+        ([8, 2, 8], [("turn-left", 3), ("turn-left", 90)]),
+        ([8, 2, 10], [("reverse", 3), ("turn-right", 90), ("reverse", 120)]),
+        ([8, 2, 16], [("turn-right", 3), ("reverse", 90)]),
+        ([8, 4, 12], [("turn-left", 3)]),
     ):
         Scenario.from_dict(
             {
@@ -95,10 +99,19 @@ def test_three_stacked_tunnels_may_turn_and_four_turn_once():
                 "control": [{"request": r, "at": at} for r, at in control],
             }
         )
-    with pytest.raises(ValueError, match="larger robots turn once"):
+    with pytest.raises(ValueError, match="a line of up to eight reverses once after its turn"):
         Scenario.from_dict(
             {
-                "world": {"shape": "box", "sides": [8, 2, 8]},
+                "world": {"shape": "box", "sides": [8, 2, 16]},
+                "control": [
+                    {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
+                ],
+            }
+        )
+    with pytest.raises(ValueError, match="the larger ones turn once"):
+        Scenario.from_dict(
+            {
+                "world": {"shape": "box", "sides": [8, 4, 12]},
                 "control": [
                     {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
                 ],

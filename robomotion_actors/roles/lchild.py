@@ -172,9 +172,16 @@ class LChild(Role):
         if dirty:
             # Arrivals matter (a module to direct); departures need no action.
             ctx.watch(self.watched(), 0)
+            # A BACK-CLEAR answer kept from another status no longer holds (one kept from a
+            # backend's check before a reversal, consumed by the next check: a module on its
+            # way in behind the path space was left out, cut off: box 8 x 8 x 8, reversed,
+            # turned right, reversed, asynchronous, drop 0.3, seed 1).
+            self.p_clear = -1
         fwd = self.fwd
         behind = OPPOSITE[fwd]
         if status == o.BACKEND or status == o.BACKEND_CLEAR:
+            if ctx.touching(behind):
+                self.p_clear = -1  # routed behind the path space next: asked again
             direct(ctx, behind, self.behind_order(), dirty)
         else:
             direct(ctx, behind, None, dirty)

@@ -77,7 +77,7 @@ it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only o
 level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
 held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
 
-Three or more side by side and grids (up to five by five, the cube of side 10): lane ``k``
+Three or more side by side and grids (up to six by six, the cube of side 12): lane ``k``
 from the outer one turns ``2 k`` slices on (its counts in fields of eight bits).  A middle lane is
 both: told its countdown by the lane outside it, its ``Y`` tells the lane inside it (J_SIDE,
 :func:`tell_inward`) before it takes the front.  Before anyone is committed everyone is asked: a
@@ -103,14 +103,19 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
-So for every shape that turns (two by two and three stacked included) any request may follow a
-turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
+So for every shape that turns, up to five by five and lines of eight (swept), any request may
+follow a turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
 backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
-Not built yet (see docs/turns.md): a turn of six or more tunnels one way and two or more the other
-(the cube of side 12 and up: not swept; refused by the scenario); any request after a
-turn of a robot larger than one tunnel wide and three high or two wide and two high but one
-reversal (up to four by four), and a turn of those after a reversal.
+A right turn's ``R0`` (``RightG``) drops its own junction's JUNCTION answers only while the
+old section is behind it; once that is gone it is an ordinary L-main of the new section, and the
+answers to a later turn's preps and decisions through it are its own (docs/turns.md, "Requests
+around the turns of the larger robots").
+
+Not built yet (see docs/turns.md): a turn of seven or more tunnels one way and two or more the
+other (the cube of side 14 and up), or of more than eight in a line: not swept, refused by the
+scenario; any request around a turn (after it, or a turn after a reversal) of six by anything
+two or more.
 """
 
 from __future__ import annotations
@@ -784,7 +789,11 @@ class RightG(LMain):
                 self.gphase = G_CLEAR
             ctx.stay_awake()
             return
-        if kind == o.JUNCTION:
+        if kind == o.JUNCTION and self.gstat >= 0:
+            # (Its own junction's.  Once the old section is gone it is an ordinary L-main of
+            # the new section, whose preps and decisions of a later turn are answered here
+            # too: dropped, a prep across it waited for ever, the whole turn with it: box 8 x
+            # 8 x 2, right, reversed, left, serial, seed 1.)
             return
         LMain.on_reply(self, ctx, face, kind, body)
 

@@ -76,47 +76,64 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 
 LINE_TUNNELS = 8  # one tunnel high or wide: at most this many the other way
-GRID_TUNNELS = 5  # two or more both ways: at most this many each way (the cube of side 10)
+GRID_TUNNELS = 6  # two or more both ways: at most this many each way (the cube of side 12)
+STEERED_TUNNELS = 5  # around a turn: at most this many each way (the cube of side 10)
 
 
 def turn_built(lanes: int, levels: int) -> bool:
-    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Up to five by
-    five (the cube of side 10), and a line of up to eight one tunnel high or wide: what the
-    sweeps ran clean (docs/turns.md, "Five or more side by side or stacked")."""
+    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Up to six by
+    six (the cube of side 12), and a line of up to eight one tunnel high or wide: what the
+    sweeps ran clean (docs/turns.md, "Five or more side by side or stacked", "Requests around
+    the turns of the larger robots, and six by six")."""
     if lanes == 1 or levels == 1:
         return max(lanes, levels) <= LINE_TUNNELS
     return lanes <= GRID_TUNNELS and levels <= GRID_TUNNELS
 
 
+def steered_built(lanes: int, levels: int) -> bool:
+    """Are requests around a turn built (any request after it, a turn after a reversal)?  Up
+    to five tunnels side by side and five stacked, the cube of side 10 among them: what the
+    sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots")."""
+    return lanes <= STEERED_TUNNELS and levels <= STEERED_TUNNELS
+
+
 def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
-    roles are built for: a reversal of any robot; a turn of a robot of up to five tunnels side by
-    side and up to five stacked (the cube of side 10 is five by five), or a longer line
-    (:func:`turn_built`); after a turn any request, and a turn after a reversal, for one tunnel
-    wide and one to three high or two wide and one or two high; the larger shapes turn once, with
-    no other request but, up to four by four, one reversal after the turn.  The scenario's check
-    and the live controller's are both this one."""
+    roles are built for: a reversal of any robot; a turn of a robot of up to six tunnels side by
+    side and up to six stacked (the cube of side 12 is six by six), or a line of up to eight
+    (:func:`turn_built`); any request after a turn, and a turn after a reversal, up to five by
+    five (the cube of side 10; :func:`steered_built`); a line of six to eight, one reversal
+    after its turn.  Beyond, a robot turns once, with no other request: six by two and more
+    were not swept, and eight side by side, turned right, reversed and turned left, stopped
+    (the lanes' ends more than a section apart: docs/turns.md).  The scenario's check and the
+    live controller's are both this one."""
     if kind == REVERSE and not turns:
         return None
-    one_wide, two_wide = lanes == 1, lanes == 2
     if kind != REVERSE and not turn_built(lanes, levels):
         return (
-            "turns are built for a robot of up to five tunnels wide and five high, or one tunnel "
-            f"high or wide and up to {LINE_TUNNELS} the other way, only"
+            f"turns are built for a robot of up to {_word(GRID_TUNNELS)} tunnels wide and "
+            f"{_word(GRID_TUNNELS)} high, or one tunnel high or wide and up to "
+            f"{_word(LINE_TUNNELS)} the other way, only"
         )
-    if (one_wide and levels <= 3) or (two_wide and levels <= 2):
+    if not (turns or reversals) or steered_built(lanes, levels):
         return None
-    if kind == REVERSE and turns == 1 and not reversals and lanes <= 4 and levels <= 4:
-        return None  # up to four by four, the cube of side 8 among them: one reversal after it
-    if turns or reversals:
-        return (
-            ("a request after a turn" if turns else "a turn after a reversal")
-            + " is built for a robot one tunnel wide and one to three high, or two tunnels wide "
-            "and one or two high, only (larger robots turn once, with no other request but, up "
-            "to four by four, one reversal after the turn)"
-        )
-    return None
+    line = lanes == 1 or levels == 1
+    if line and kind == REVERSE and turns == 1 and not reversals:
+        return None  # a line of up to eight: one reversal after its turn
+    return (
+        ("a request after a turn" if turns else "a turn after a reversal")
+        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels wide and "
+        f"{_word(STEERED_TUNNELS)} high, only, and a line of up to {_word(LINE_TUNNELS)} "
+        "reverses once after its turn (the larger ones turn once, with no other request)"
+    )
+
+
+_WORDS = "zero one two three four five six seven eight nine ten".split()
+
+
+def _word(n: int) -> str:
+    return _WORDS[n] if 0 <= n < len(_WORDS) else str(n)
 
 
 class TunnelOf:
@@ -150,7 +167,13 @@ class TunnelOf:
 
 
 class Controller:
-    """Broadcasts requests to a runtime's modules and waits for every tunnel."""
+    """Broadcasts requests to a runtime's modules and waits for every tunnel.
+
+    ``unbuilt``: send also the requests :func:`steering_refusal` refuses (the roles are not
+    built for them): for the sweeps that try them (runs/steering.py ``--unbuilt``), never a
+    scenario's."""
+
+    unbuilt = False  # (a class default: a checkpoint of an earlier version has none)
 
     def __init__(
         self,
@@ -161,6 +184,7 @@ class Controller:
         seed: int = 0,
         reach: float = 1.0,
         repeat_every: int = 1,
+        unbuilt: bool = False,
     ) -> None:
         if not 0.0 < reach <= 1.0:
             raise ControlError(f"broadcast reach must be above 0 and at most 1, got {reach}")
@@ -171,6 +195,8 @@ class Controller:
         self.tunnel_of = tunnel_of
         self.reach = reach
         self.repeat_every = repeat_every
+        if unbuilt:
+            self.unbuilt = True
         self._rng = stream(seed, "controller/reach")
         self._queue: deque[Sent] = deque()
         self.current: Sent | None = None
@@ -189,7 +215,7 @@ class Controller:
         lanes = len({t[0] for t in self.tunnels})
         levels = len({t[1] for t in self.tunnels})
         why = steering_refusal(lanes, levels, kind, self.turns, self.reversals)
-        if why is not None:
+        if why is not None and not self.unbuilt:
             raise ControlError(f"{kind}: {why} (this one has {len(self.tunnels)} tunnels)")
 
     def request(self, kind: str, t: int | None = None) -> Sent:

@@ -48,6 +48,9 @@ with a reversal, its last leg in at most 1.5 times the steps of the one before:
 
     python -m robomotion_actors.runs.steering --routes reverse-after-turn,u,s --boxes 8x4x2
 
+(``--unbuilt``: the controller sends the requests it would refuse, ``steering_refusal``, to try
+a shape or a family the roles are not yet said to be built for.)
+
 and how long a reversal asked during a turn is held (``--hold``: asked as soon as the turn is
 acknowledged, the L-mains hold it until the junction is gone; roles/turn.py ``holds_reverse``),
 on boxes ``--boxes``, seeds ``--first-seed`` .. ``--seeds``, the three models, drop 0 and 0.3,
@@ -319,6 +322,8 @@ def route_plan(family: str, t: str) -> tuple[list, list, bool]:
         c = _turned("-x", t)
         legs = [("+x", 3), ("-x", 4), (c, 4), (_opposite(c), 4)]
         return legs, [("reverse", 3), (t, 6), ("reverse", 11)], True
+    if family == "turn-reverse-reverse":  # two reversals after a turn
+        return [("+x", 3), (a, 4), (b, 4), (a, 4)], [(t, 2), ("reverse", 7), ("reverse", 11)], True
     if family == "turn-reverse-turn":
         c = _turned(b, "turn-left")
         legs = [("+x", 3), (a, 4), (b, 4), (c, 4)]
@@ -326,13 +331,29 @@ def route_plan(family: str, t: str) -> tuple[list, list, bool]:
     raise ValueError(f"unknown route family {family!r}; choose from {', '.join(ROUTES)}")
 
 
-ROUTES = ("l", "reverse-after-turn", "u", "s", "turn-after-reversal", "turn-reverse-turn")
+ROUTES = (
+    "l",
+    "reverse-after-turn",
+    "turn-reverse-reverse",
+    "u",
+    "s",
+    "turn-after-reversal",
+    "turn-reverse-turn",
+)
 
 
 def route_run(
-    family: str, sides: tuple[int, int, int], seed: int, model: str, drop: float, turn: str
+    family: str,
+    sides: tuple[int, int, int],
+    seed: int,
+    model: str,
+    drop: float,
+    turn: str,
+    *,
+    unbuilt: bool = False,
 ) -> dict[str, Any]:
-    """One run of the routes sweep, and whether it passed."""
+    """One run of the routes sweep, and whether it passed (``unbuilt``: the controller sends
+    requests it would refuse, to try them)."""
     legs, requests, back = route_plan(family, turn)
     sim = Simulation(
         box_layout(*sides),
@@ -343,6 +364,7 @@ def route_run(
         faults=Faults(drop=drop),
         control=[(kind, None, float(at)) for kind, at in requests],
         route=legs,
+        controller_options={"unbuilt": True} if unbuilt else None,
     )
     m = asyncio.run(sim.run()).metrics
     done = [leg["done_at"] for leg in m["route"]]
@@ -382,6 +404,11 @@ def main() -> None:
     p.add_argument("--routes", default="", help="the routes sweep: families, comma-separated")
     p.add_argument("--boxes", default="8x2x2", help="routes: boxes, comma-separated (8x4x2)")
     p.add_argument("--hold", action="store_true", help="how long a reversal during a turn waits")
+    p.add_argument(
+        "--unbuilt",
+        action="store_true",
+        help="routes: send the requests the controller refuses (to try them)",
+    )
     args = p.parse_args()
     if args.hold:
         for sides in (tuple(int(v) for v in b.split("x")) for b in args.boxes.split(",")):
@@ -407,7 +434,9 @@ def main() -> None:
                     for model in MODELS:
                         for drop in (0.0, 0.3):
                             for turn in ("turn-left", "turn-right"):
-                                r = route_run(family, sides, seed, model, drop, turn)
+                                r = route_run(
+                                    family, sides, seed, model, drop, turn, unbuilt=args.unbuilt
+                                )
                                 counts["runs"] += 1
                                 counts["violations"] += r["violations"]
                                 counts["deadlocks"] += r["deadlock"]
