@@ -103,8 +103,8 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
-So for every shape that turns, up to five by five and lines of eight (swept), any request may
-follow a turn or a reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
+So for every shape that turns up to five by five (swept), any request may follow a turn or a
+reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
 backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
 A right turn's ``R0`` (``RightG``) drops its own junction's JUNCTION answers only while the
@@ -115,7 +115,9 @@ around the turns of the larger robots").
 Not built yet (see docs/turns.md): a turn of seven or more tunnels one way and two or more the
 other (the cube of side 14 and up), or of more than eight in a line: not swept, refused by the
 scenario; any request around a turn (after it, or a turn after a reversal) of six by anything
-two or more.
+two or more, and of a line of six to eight but one reversal after the turn (eight side by side,
+turned right, reversed, turned left: the lanes' ends more than a section apart, no slice for the
+prep across).
 """
 
 from __future__ import annotations
