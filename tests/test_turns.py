@@ -293,6 +293,41 @@ def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
     assert message in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.parametrize(
+    ("sides", "refused"),
+    [((4, 10, 4), True), ((6, 16, 2), True), ((4, 8, 2), True), ((8, 10, 4), False),
+     ((4, 6, 4), False), ((4, 2, 16), False)],
+    ids=["4x10x4", "6x16x2", "4x8x2", "8x10x4", "4x6x4", "4x2x16"],
+)  # fmt: skip
+def test_four_or_more_tunnels_side_by_side_turn_only_in_a_robot_eight_slices_long(sides, refused):
+    """A right turn of five by two tunnels four slices long (box 4 x 10 x 4) stopped, as did
+    eight side by side four or six long; the sweeps ran length 8.  So the scenario, and the
+    live controller (which knows the slices of its robot from the start layout), refuse a turn
+    of four or more tunnels side by side in a shorter robot, in one line; fewer side by side
+    (stacked, too) turn at any length."""
+    from robomotion_actors.runs.controller import ControlError
+    from robomotion_actors.runs.sim import Simulation
+
+    data = {"world": {"shape": "box", "sides": list(sides)}}
+    for request in ("turn-left", "turn-right"):
+        control = {"control": [{"request": request, "at": 3}]}
+        if refused:
+            with pytest.raises(ScenarioError) as info:
+                Scenario.from_dict({**data, **control})
+            message = str(info.value)
+            assert "at least eight slices long" in message and "\n" not in message
+        else:
+            Scenario.from_dict({**data, **control})
+    controller = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+    assert controller.length == sides[0]
+    if refused:
+        with pytest.raises(ControlError, match="at least eight slices long"):
+            controller.request("turn-right")
+    else:
+        controller.request("turn-right")
+    controller.request("reverse")  # a reversal: any length
+
+
 def test_the_controller_numbers_turns_apart_from_reversals_and_waits_for_their_own_ack():
     """CHANGE-DIRECTION carries (count, LEFT); an ACK-REVERSE-DIRECTION does not acknowledge
     it, an ACK-CHANGE-DIRECTION of the same count does."""

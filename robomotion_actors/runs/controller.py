@@ -97,7 +97,13 @@ def steered_built(lanes: int, levels: int) -> bool:
     return lanes <= STEERED_TUNNELS and levels <= STEERED_TUNNELS
 
 
-def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: int) -> str | None:
+TURN_LANES_LONG = 4  # this many tunnels side by side or more turn only in a robot of ...
+TURN_LENGTH = 8  # ... at least this many slices (what the sweeps ran: shorter ones stopped)
+
+
+def steering_refusal(
+    lanes: int, levels: int, kind: str, turns: int, reversals: int, length: int = 0
+) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
     roles are built for: a reversal of any robot; a turn of a robot of up to six tunnels side by
@@ -107,7 +113,9 @@ def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: 
     after its turn.  Beyond, a robot turns once, with no other request: six by two and more
     were not swept, and eight side by side, turned right, reversed and turned left, stopped
     (the lanes' ends more than a section apart: docs/turns.md).  The scenario's check and the
-    live controller's are both this one."""
+    live controller's are both this one.  ``length``: the robot's slices (0: not known); four or
+    more tunnels side by side turn only in a robot of at least eight (a right turn of a shorter
+    one stopped: boxes 4 x 10 x 4, 4 x 16 x 2, 6 x 16 x 2; the sweeps ran length 8)."""
     if kind == REVERSE and not turns:
         return None
     if kind != REVERSE and not turn_built(lanes, levels):
@@ -115,6 +123,11 @@ def steering_refusal(lanes: int, levels: int, kind: str, turns: int, reversals: 
             f"turns are built for a robot of up to {_word(GRID_TUNNELS)} tunnels wide and "
             f"{_word(GRID_TUNNELS)} high, or one tunnel high or wide and up to "
             f"{_word(LINE_TUNNELS)} the other way, only"
+        )
+    if kind != REVERSE and lanes >= TURN_LANES_LONG and 0 < length < TURN_LENGTH:
+        return (
+            f"a turn of {_word(TURN_LANES_LONG)} or more tunnels side by side is built for a "
+            f"robot at least {_word(TURN_LENGTH)} slices long, only (this one: {length})"
         )
     if not (turns or reversals) or steered_built(lanes, levels):
         return None
@@ -174,6 +187,7 @@ class Controller:
     scenario's."""
 
     unbuilt = False  # (a class default: a checkpoint of an earlier version has none)
+    length = 0  # the robot's slices (0: not known; the same for an earlier checkpoint)
 
     def __init__(
         self,
@@ -185,6 +199,7 @@ class Controller:
         reach: float = 1.0,
         repeat_every: int = 1,
         unbuilt: bool = False,
+        length: int = 0,
     ) -> None:
         if not 0.0 < reach <= 1.0:
             raise ControlError(f"broadcast reach must be above 0 and at most 1, got {reach}")
@@ -197,6 +212,8 @@ class Controller:
         self.repeat_every = repeat_every
         if unbuilt:
             self.unbuilt = True
+        if length:
+            self.length = length
         self._rng = stream(seed, "controller/reach")
         self._queue: deque[Sent] = deque()
         self.current: Sent | None = None
@@ -214,7 +231,7 @@ class Controller:
             raise ControlError(f"unknown request {kind!r}; choose from {', '.join(REQUESTS)}")
         lanes = len({t[0] for t in self.tunnels})
         levels = len({t[1] for t in self.tunnels})
-        why = steering_refusal(lanes, levels, kind, self.turns, self.reversals)
+        why = steering_refusal(lanes, levels, kind, self.turns, self.reversals, self.length)
         if why is not None and not self.unbuilt:
             raise ControlError(f"{kind}: {why} (this one has {len(self.tunnels)} tunnels)")
 

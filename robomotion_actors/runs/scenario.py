@@ -491,14 +491,16 @@ class Scenario(_Table):
         if not turns:
             return self
         if self.world.shape == "box":
+            length = self.world.sides[0]
             lanes, levels = self.world.sides[1] // 2, self.world.sides[2] // 2
         else:
+            length = self.world.size
             lanes = levels = self.world.size // 2
         # (In the order the simulation makes them: by step, then by distance.)
         order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
         done = {"reverse": 0, "turn": 0}
         for c in order:
-            why = steering_refusal(lanes, levels, c.request, done["turn"], done["reverse"])
+            why = steering_refusal(lanes, levels, c.request, done["turn"], done["reverse"], length)
             if why is not None:
                 raise ValueError(f"control: {why} (this robot: {lanes} x {levels} tunnels)")
             done["reverse" if c.request == "reverse" else "turn"] += 1

@@ -191,12 +191,14 @@ class Simulation:
         )
         # The external controller (SPEC 6): it knows the tunnels of the start layout.
         pos = self.world.pos
-        tunnels = {tunnel_of_cell(pos[i]) for i, r in enumerate(layout.roles) if r.name == "lmain"}
+        mains = [tunnel_of_cell(pos[i]) for i, r in enumerate(layout.roles) if r.name == "lmain"]
+        tunnels = set(mains)
         self.controller = Controller(
             self.runtime,
             sorted(tunnels),
             tunnel_of=TunnelOf(self.world.pos),
             seed=seed,
+            length=len(mains) // max(len(tunnels), 1),  # (its slices: L-groups a tunnel)
             **(controller_options or {}),
         )
         # Scheduled requests: (request, at step, at distance travelled), in order.
