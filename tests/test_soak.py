@@ -125,36 +125,44 @@ def test_drawing_controller_requests_shifts_no_other_parameter(
 
 
 def test_some_runs_turn_on_an_l_shaped_route() -> None:
-    """About TURN_SHARE of the runs turn: a box one tunnel wide and one to three high, or two
-    wide and one or two high, of the drawn length; left and right; after 1 to length / 2 units
-    along +x, then 2 to length along +y or -y; no reversal; the bound adds TURN_COST; the
-    scenario is the route."""
-    cases = [draw_case(1, i) for i in range(400)]
+    """About TURN_SHARE of the runs turn: a box of each cross-section of TURN_SECTIONS (one
+    tunnel up to four by four), of the drawn length, at least eight slices with four or more
+    tunnels side by side; left and right; after 1 to length / 2 units along +x, then 2 to length
+    along +y or -y; no reversal; the bound adds TURN_COST, k - 1 times it for k > 2 tunnels the
+    wider way; the scenario is the route."""
+    cases = [draw_case(1, i) for i in range(1000)]
     turning = [c for c in cases if c.turn]
     assert 0.08 * len(cases) < len(turning) < 0.25 * len(cases)
     assert {c.turn for c in turning} == {"left", "right"}
-    assert {c.sides[1:] for c in turning} == {(2, 2), (2, 4), (2, 6), (4, 2), (4, 4)}
+    assert {c.sides[1:] for c in turning} == set(soak.TURN_SECTIONS)
+    assert {(2, 2), (4, 4), (6, 2), (2, 8), (8, 8)} <= set(soak.TURN_SECTIONS)
     for c in turning:
-        a = c.sides[0]
+        a, b, h = c.sides
         assert c.reversals == () and c.requests == ()
+        assert a >= 8 or b < 8
         assert 1 <= c.turn_at <= max(1, a // 2) and 2 <= c.leg2 <= a
         assert c.goal == c.turn_at + c.leg2
-        assert c.bound == liveness_bound(c.goal) + soak.TURN_COST
+        cost = soak.TURN_COST * max(1, max(b, h) // 2 - 1)
+        assert c.bound == liveness_bound(c.goal) + cost
         s = c.scenario()
         way = "+y" if c.turn == "left" else "-y"
         assert [(leg.direction, leg.length) for leg in s.route] == [
             ("+x", c.turn_at), (way, c.leg2)
         ]  # fmt: skip
         assert [(r.request, r.at_distance) for r in s.control] == [(f"turn-{c.turn}", c.turn_at)]
-    with pytest.raises(ValueError, match="a x 2 x 6, a x 4 x 2 or a x 4 x 4 with no reversal"):
-        replace(turning[0], sides=(6, 4, 6))
+    with pytest.raises(ValueError, match="at least eight slices long"):
+        replace(turning[0], sides=(6, 8, 2))  # four side by side, six slices long
+    with pytest.raises(ValueError, match="a box that turns, with no reversal"):
+        replace(turning[0], sides=(8, 16, 16))  # eight by eight: not built
+    with pytest.raises(ValueError, match="with no reversal"):
+        replace(turning[0], reversals=(1,))
 
 
 def test_drawing_turns_shifts_no_other_parameter(monkeypatch: pytest.MonkeyPatch) -> None:
     """Turns come from a stream of their own: without them every run that does not turn is
     drawn the same, and one that does keeps its model, seed, faults and phases."""
     with_turns = [draw_case(7, i) for i in range(80)]
-    monkeypatch.setattr(soak, "draw_turn", lambda rng, case: {})
+    monkeypatch.setattr(soak, "draw_turn", lambda rng, case, max_side: {})
     without = [draw_case(7, i) for i in range(80)]
     assert any(c.turn for c in with_turns) and not any(c.turn for c in without)
     for a, b in zip(with_turns, without, strict=True):
@@ -325,7 +333,7 @@ def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Pa
     assert {r["model"] for r in rows} == {"serial", "synchronous", "asynchronous"}
     steered = [r for r in rows if r["requests"]]  # controller requests among them, all reached
     assert len(steered) >= 8 and all(len(r["requests"].split()) % 2 == 0 for r in steered)
-    assert [r["turn"] for r in rows if r["turn"]][:2] == ["left at 2, then 3", "right at 1, then 3"]
+    assert [r["turn"] for r in rows if r["turn"]][:2] == ["right at 2, then 3", "right at 2, then 8"]
     assert any(float(r["reach"]) < 1 for r in steered)
     assert any(float(r["controller_drop"]) > 0 for r in steered)
     page = (out / "soak.md").read_text()

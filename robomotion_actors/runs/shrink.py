@@ -36,7 +36,10 @@ def _smaller(case: Case, result: CaseResult) -> Iterator[Case]:
     a, b, c = case.sides
     for sides in ((a - 2, b, c), (a, b - 2, c), (a, b, c - 2)):
         if sides[0] >= 4 and sides[1] >= 2 and sides[2] >= 2:
-            yield replace(case, sides=sides)
+            try:
+                yield replace(case, sides=sides)
+            except ValueError:  # a turning robot that would not turn (too short, say)
+                continue
     if case.reversals:  # no reversal, then one fewer (the last)
         yield replace(case, reversals=(), reach=1.0, controller_drop=0.0)
         if len(case.reversals) > 1:

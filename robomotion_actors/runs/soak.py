@@ -29,13 +29,12 @@ of the liveness phase, and the liveness bound counts the distance a reversed
 robot may have lost (``liveness_bound``).
 
 Some runs turn (``draw_turn``, a stream of its own, so the other runs keep every
-parameter): a box one tunnel wide and one to three high, or two tunnels wide and one or two
-high (``a x 2 x 2``, ``a x 2 x 4``, ``a x 2 x 6``, ``a x 4 x 2``, ``a x 4 x 4``, the shapes turns
-are built for) on an
-L-shaped route, ``d`` units along +x and then
-``e`` along +y (a left turn) or -y (a right one), the CHANGE-DIRECTION requested
-when the robot has come ``d`` units, in whichever phase that falls; the liveness
-bound adds ``TURN_COST`` for the old section to come round the corner.
+parameter): a box of one of the cross-sections ``TURN_SECTIONS`` (one tunnel, two or three
+stacked, two side by side, two by two, and the larger turns up to four by four, the cube of
+side 8's; four or more side by side at least ``TURN_LENGTH`` slices long) on an L-shaped route,
+``d`` units along +x and then ``e`` along +y (a left turn) or -y (a right one), the
+CHANGE-DIRECTION requested when the robot has come ``d`` units, in whichever phase that falls;
+the liveness bound adds ``turn_cost`` for the old section to come round the corner.
 """
 
 from __future__ import annotations
@@ -51,6 +50,7 @@ from multiprocessing.connection import wait
 from typing import Any
 
 from ..random_streams import stream
+from .controller import TURN_LANES_LONG, TURN_LENGTH, steering_refusal
 from .scenario import Scenario
 from .sim import Outcome
 
@@ -68,9 +68,17 @@ STEPS_PER_UNIT_LIVENESS = 40  # a fault-free robot needs 10.6 to 23.3 steps a un
 SETTLE = 200  # steps for what the healed faults leave to settle
 REVERSAL_COST = 100  # steps a reversal may take to turn the robot round
 TURN_SHARE = 0.15  # of the runs turn
-# One tunnel; two or three stacked; two side by side; two by two.
-TURN_SECTIONS = ((2, 2), (2, 4), (2, 6), (4, 2), (4, 4))
-TURN_COST = 300  # steps a turn may cost (fault-free: 50 to 90; README, "How long a turn takes")
+# Cross-sections (width, height) of the turning runs: one tunnel; two or three stacked; two side
+# by side; two by two; and the larger turns (three or four side by side or stacked, grids up to
+# four by four: the cube of side 8's).  Four or more side by side turn only in a robot at least
+# TURN_LENGTH slices long (runs/controller.py): such a run's length is at least that.
+TURN_SECTIONS = (
+    (2, 2), (2, 4), (2, 6), (4, 2), (4, 4),
+    (6, 2), (2, 8), (6, 4), (4, 6), (6, 6), (8, 2), (8, 4), (8, 8),
+)  # fmt: skip
+TURN_COST = 300  # steps a turn may cost, for a tunnel or two each way (fault-free: 50 to 90;
+# README, "How long a turn takes"); a turn of k > 2 tunnels one way may cost k - 1 times that
+# (the cube of side 8, four by four: 237 to 264 fault-free, up to 456 with drop 0.3)
 
 
 @dataclass(frozen=True)
@@ -121,11 +129,12 @@ class Case:
                     f"turn: left or right, after turn_at >= 1 units, then leg2 >= 1 units; got "
                     f"{self.turn!r}, {self.turn_at}, {self.leg2}"
                 )
-            if self.sides[1:] not in TURN_SECTIONS or self.reversals:
+            a, b, c = self.sides
+            refused = steering_refusal(b // 2, c // 2, "turn-" + self.turn, 0, 0, a)
+            if refused or self.reversals:
                 raise ValueError(
-                    "turn: a box a x 2 x 2, a x 2 x 4, a x 2 x 6, a x 4 x 2 or a x 4 x 4 with no "
-                    f"reversal (what turns are built for), got {self.sides} with reversals "
-                    f"{self.reversals}"
+                    f"turn: a box that turns, with no reversal, got {self.sides} with "
+                    f"reversals {self.reversals}" + (f" ({refused})" if refused else "")
                 )
 
     @property
@@ -147,7 +156,7 @@ class Case:
     def drawn_bound(self) -> int:
         """The liveness bound of this case as the soak draws it (``liveness_bound``)."""
         bound = liveness_bound(self.goal, len(self.requests), self.reversed_steps)
-        return bound + TURN_COST if self.turn else bound
+        return bound + turn_cost(self.sides) if self.turn else bound
 
     @property
     def modules(self) -> int:
@@ -301,24 +310,39 @@ def draw_case(soak_seed: int, index: int, max_side: int = MAX_SIDE) -> Case:
     )
     steered = draw_controller_requests(stream(soak_seed, f"soak/controller/{index}"), case)
     case = replace(case, **steered)
-    turn = draw_turn(stream(soak_seed, f"soak/turn/{index}"), case)
+    turn = draw_turn(stream(soak_seed, f"soak/turn/{index}"), case, max_side)
     if turn:
         case = replace(case, **turn)
     return replace(case, bound=case.drawn_bound)
 
 
-def draw_turn(rng: Any, case: Case) -> dict[str, Any]:
+def turn_cost(sides: Sequence[int]) -> int:
+    """Steps the liveness bound allows a turn of a box of ``sides``: ``TURN_COST`` for up to
+    two tunnels each way, ``k - 1`` times it for ``k`` tunnels the wider way."""
+    return TURN_COST * max(1, max(sides[1], sides[2]) // 2 - 1)
+
+
+def draw_turn(rng: Any, case: Case, max_side: int = MAX_SIDE) -> dict[str, Any]:
     """A turning run in ``TURN_SHARE`` of the runs, drawn from ``rng``, a stream of its own
-    (``{}``: not this one): the case's length, one tunnel wide and one to three high, or two
-    tunnels wide and one or two high; a left
-    or a right turn requested after 1 to ``length / 2`` units along +x, then 2 to ``length``
-    units along +y or -y; no reversal; the controller's reach and loss as for reversals."""
+    (``{}``: not this one): a cross-section of ``TURN_SECTIONS``, the case's length (at least
+    ``TURN_LENGTH`` for four or more tunnels side by side); a left or a right turn requested
+    after 1 to ``length / 2`` units along +x, then 2 to ``length`` units along +y or -y; no
+    reversal; the controller's reach and loss as for reversals.  With ``max_side``, only the
+    cross-sections whose sides (and length) fit it."""
     if rng.random() >= TURN_SHARE:
         return {}
+    sections = [
+        s
+        for s in TURN_SECTIONS
+        if max(s) <= max_side and (s[0] // 2 < TURN_LANES_LONG or TURN_LENGTH <= max_side)
+    ]
+    section = sections[rng.randrange(len(sections))]
     a = case.sides[0]
+    if section[0] // 2 >= TURN_LANES_LONG:
+        a = max(a, TURN_LENGTH)
     reach = 1.0 if rng.random() < 0.5 else round(rng.uniform(0.05, 1.0), 3)
     return {
-        "sides": (a, *TURN_SECTIONS[rng.randrange(len(TURN_SECTIONS))]),
+        "sides": (a, *section),
         "turn": "left" if rng.random() < 0.5 else "right",
         "turn_at": rng.randint(1, max(1, a // 2)),
         "leg2": rng.randint(2, a),
