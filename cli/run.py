@@ -165,6 +165,9 @@ def _run(
         s = s.override(changes)
     except ScenarioError as e:
         fail(_with_options(str(e)))
+    unsteered = s.unsteered_leg()
+    if unsteered is not None:
+        fail(f"{scenario if scenario is not None else 'scenario'}: {unsteered}")
 
     # Every output checked before the run: a regular file or a new one, writable, no
     # two on one path, never the scenario itself; "-" is standard output.

@@ -103,6 +103,7 @@ def test_a_route_in_a_scenario_sets_the_goal_and_appears_in_the_header_only_when
         {
             "world": {"shape": "cube", "size": 4},
             "route": [{"direction": "+x", "length": 2}, {"direction": "-x", "length": 3}],
+            "control": [{"request": "reverse", "at_distance": 2}],
         }
     )
     assert s.goal == 5 and s.legs == [("+x", 2), ("-x", 3)]
@@ -127,6 +128,74 @@ def test_a_bad_route_is_named_in_one_line(data, message):
     with pytest.raises(ScenarioError) as e:
         Scenario.from_dict(data)
     assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def _legs(*directions):
+    return [{"direction": d, "length": 2} for d in directions]
+
+
+def _requests(*kinds):
+    return [{"request": k, "at": 10 * (i + 1)} for i, k in enumerate(kinds)]
+
+
+@pytest.mark.parametrize(
+    "legs, requests, leg",
+    [
+        (("+x", "+y"), (), 2),
+        (("+x", "+y"), ("turn-right",), 2),
+        (("+x", "-x"), (), 2),
+        (("-x",), (), 1),
+        (("+x", "+y", "-x"), ("turn-left",), 3),
+        (("+x", "-x", "-y"), ("reverse", "turn-right"), 3),
+        (("+x", "+y", "+x"), ("turn-left", "reverse"), 3),
+    ],
+    ids=[
+        "no-turn",
+        "the-other-turn",
+        "no-reversal",
+        "first-leg-back",
+        "one-turn-short",
+        "reversed-then-turned-the-wrong-way",
+        "reversed-is-not-back",
+    ],
+)
+def test_a_route_that_no_request_steers_along_is_refused_naming_the_leg(legs, requests, leg):
+    """A robot only goes the way it heads: +x at first, then as its requests turn it (a
+    reversal the other way, a turn a quarter turn: left counter-clockwise from above). A leg
+    it is never headed along could never be done: refused before the run, in one line."""
+    data = {
+        "world": {"shape": "box", "sides": [8, 2, 2]},
+        "route": _legs(*legs),
+        "control": _requests(*requests),
+    }
+    text = Scenario.from_dict(data).unsteered_leg()
+    assert text is not None and "\n" not in text
+    assert text.startswith(f"route[{leg - 1}]: leg {leg} goes {legs[leg - 1]}, but ")
+    # Live requests may steer a wall-clock run: its route is not judged in advance.
+    assert Scenario.from_dict({**data, "run": {"model": "wallclock"}}).unsteered_leg() is None
+
+
+@pytest.mark.parametrize(
+    "legs, requests",
+    [
+        (("+x", "+x"), ()),
+        (("+x", "+y", "-x"), ("turn-left", "turn-left")),
+        (("+x", "-y", "+x"), ("turn-right", "turn-left")),
+        (("+x", "-x", "-y"), ("reverse", "turn-left")),
+        (("+x", "+y", "-y"), ("turn-left", "reverse")),
+        (("+x",), ("reverse", "reverse")),
+    ],
+    ids=["two-legs-one-way", "u", "s", "reversed-then-left", "turned-then-back", "back-and-on"],
+)
+def test_a_route_its_requests_steer_along_is_taken(legs, requests):
+    s = Scenario.from_dict(
+        {
+            "world": {"shape": "box", "sides": [8, 2, 2]},
+            "route": _legs(*legs),
+            "control": _requests(*requests),
+        }
+    )
+    assert s.unsteered_leg() is None
 
 
 def test_the_checker_refuses_a_header_whose_goal_is_not_its_route():
@@ -235,3 +304,13 @@ def test_robomotion_run_shows_each_leg_and_refuses_a_bad_route_in_one_line(tmp_p
     assert refused.exit_code == 2
     lines = refused.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("robomotion: ") and "route[0]" in lines[0]
+    unsteered = tmp_path / "unsteered.toml"
+    unsteered.write_text(
+        '[world]\nshape = "box"\nsides = [8, 2, 2]\n'
+        '[[route]]\ndirection = "+x"\nlength = 2\n[[route]]\ndirection = "+y"\nlength = 2\n'
+    )
+    refused = runner.invoke(app, ["run", str(unsteered)])
+    assert refused.exit_code == 2
+    lines = refused.output.strip().splitlines()
+    assert len(lines) == 1 and "leg 2 goes +y" in lines[0] and "[[control]]" in lines[0]
+    assert lines[0].startswith(f"robomotion: {unsteered}: route[1]: ")

@@ -397,6 +397,13 @@ class ControlEntry(_Table):
 
 MAX_LEGS = 64
 
+# Where each request heads a robot heading h (a turn is a quarter turn seen from above).
+_HEADING = {
+    "reverse": {"+x": "-x", "-x": "+x", "+y": "-y", "-y": "+y"},
+    "turn-left": {"+x": "+y", "+y": "-x", "-x": "-y", "-y": "+x"},
+    "turn-right": {"+x": "-y", "-y": "-x", "-x": "+y", "+y": "+x"},
+}
+
 
 class Leg(_Table):
     """One leg of a route (``runs/route.py``): ``length`` units towards ``direction``, as
@@ -514,6 +521,34 @@ class Scenario(_Table):
                 "the top edge and down the front with convex transitions)"
             )
         return self
+
+    def unsteered_leg(self) -> str | None:
+        """Why a leg of the route could never be done (``None``: every leg could be).
+
+        A robot only ever goes the way it heads: +x at the start, turned round by a reversal
+        and a quarter turn by a turn (left: counter-clockwise seen from above), its
+        ``[[control]]`` requests in the order the simulation makes them.  A leg that no request
+        heads it along, after the legs before it, would leave the run going to ``max_steps``.
+        Asked by ``robomotion run`` once its options are applied: a wall-clock run may be
+        steered live (``robomotion control``), so its route is not judged in advance."""
+        if not self.route or self.run.model == "wallclock":
+            return None
+        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+        heads = ["+x"]
+        for c in order:
+            heads.append(_HEADING[c.request][heads[-1]])
+        at = 0
+        for k, leg in enumerate(self.route):
+            while heads[at] != leg.direction and at + 1 < len(heads):
+                at += 1
+            if heads[at] != leg.direction:
+                after = f"after leg {k}" if k else "from the start"
+                return (
+                    f"route[{k}]: leg {k + 1} goes {leg.direction}, but {after} the "
+                    f"[[control]] requests never head the robot that way (it heads "
+                    f"{', then '.join(heads)}): add the request that turns it there"
+                )
+        return None
 
     @classmethod
     def default(cls) -> Scenario:
