@@ -13,7 +13,6 @@ from cli.app import app
 ROOT = Path(__file__).resolve().parent.parent
 CUBE4 = str(ROOT / "configs" / "cube4.toml")
 CUBE10 = str(ROOT / "configs" / "cube10.toml")
-CUBE20 = str(ROOT / "configs" / "cube20.toml")
 runner = CliRunner()
 
 
@@ -40,8 +39,6 @@ def test_a_live_reversal_is_sent_acknowledged_and_turns_the_robot_back():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["turn", "left", CUBE20], "six tunnels wide"),  # 10 x 10 tunnels: not built
-        (["turn", "right", CUBE20], "six tunnels wide"),
         (["turn", "up"], "choose left or right"),
         (["reverse", "--times", "0"], "--times must be at least 1"),
         (["reverse", "--every", "0"], "--every > 0"),
@@ -53,6 +50,17 @@ def test_a_bad_control_request_is_one_line_and_exit_2(args, message):
     result = runner.invoke(app, ["control", *args])
     assert result.exit_code == 2
     assert message in result.output and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("way", ["left", "right"])
+def test_a_live_turn_of_more_than_128_tunnels_side_by_side_is_refused_in_one_line(way, tmp_path):
+    """A box 4 x 258 x 2 (129 tunnels side by side: the roles count lane ``k``'s prep in eight
+    bits): ``robomotion: ...`` on one line, exit code 2, before the run starts."""
+    scenario = tmp_path / "wide.toml"
+    scenario.write_text('[world]\nshape = "box"\nsides = [4, 258, 2]\n')
+    result = runner.invoke(app, ["control", "turn", way, str(scenario)])
+    assert result.exit_code == 2, result.output
+    assert "128 tunnels side by side" in result.output and "Traceback" not in result.output
 
 
 def test_a_live_turn_of_two_stacked_tunnels_reaches_the_end_of_its_route(tmp_path):

@@ -280,15 +280,15 @@ def test_a_reversal_reaching_a_fraction_of_the_modules_still_reaches_every_l_gro
 
 
 def test_the_controller_refuses_what_it_cannot_send(simulate):
-    """An unknown request, or a turn of a robot more than six tunnels wide (not built yet), is
-    a clear error."""
+    """An unknown request, or a turn of a robot more than 128 tunnels wide (the roles count lane
+    ``k``'s prep in eight bits), is a clear error."""
     from robomotion_actors.runs.sim import Simulation
 
-    sim = Simulation(cube(14))
+    sim = Simulation(box(4, 258, 2))
     with pytest.raises(ControlError, match="unknown request"):
         sim.controller.request("jump")
     for turn in ("turn-left", "turn-right"):
-        with pytest.raises(ControlError, match="six tunnels wide"):
+        with pytest.raises(ControlError, match="128 tunnels side by side"):
             sim.controller.request(turn)
     assert sim.controller.idle
 

@@ -153,7 +153,7 @@ def test_some_runs_turn_on_an_l_shaped_route() -> None:
     with pytest.raises(ValueError, match="at least eight slices long"):
         replace(turning[0], sides=(6, 8, 2))  # four side by side, six slices long
     with pytest.raises(ValueError, match="a box that turns, with no reversal"):
-        replace(turning[0], sides=(8, 16, 16))  # eight by eight: not built
+        replace(turning[0], sides=(8, 258, 2))  # 129 side by side: not built
     with pytest.raises(ValueError, match="with no reversal"):
         replace(turning[0], reversals=(1,))
 

@@ -254,40 +254,28 @@ def test_an_unsteered_robot_one_tunnel_wide_runs_as_before_without_a_turn_reques
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"world": {"size": 14}, "control": [{"request": "turn-left", "at": 3}]}, "six tunnels"),
         (
             {
-                "world": {"shape": "box", "sides": [8, 2, 20]},
+                "world": {"shape": "box", "sides": [8, 258, 2]},
                 "control": [{"request": "turn-left", "at": 3}],
             },
-            "six high",
+            "128 tunnels side by side",
         ),
         (
             {
-                "world": {"shape": "box", "sides": [8, 20, 2]},
-                "control": [{"request": "turn-left", "at": 3}],
+                "world": {"shape": "box", "sides": [8, 258, 4]},
+                "control": [{"request": "turn-right", "at": 3}],
             },
-            "six tunnels wide",
-        ),
-        (
-            {
-                "world": {"shape": "box", "sides": [8, 4, 14]},
-                "control": [{"request": "turn-left", "at": 3}],
-            },
-            "six tunnels wide and six high",
+            "128 tunnels side by side",
         ),
     ],
-    ids=[
-        "cube",
-        "ten-stacked",
-        "ten-side-by-side",
-        "two-by-seven",
-    ],
+    ids=["129-side-by-side", "129-by-two"],
 )
 def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
-    """Turns are built for a robot of up to six by six tunnels (what may come before or after
-    them: tests/test_turn_after_reversal.py and the others): anything else is a one-line
-    ScenarioError, not a run that never turns."""
+    """Turns are built for a robot of up to a hundred and twenty-eight tunnels side by side (the
+    roles count lane ``k``'s prep in eight bits; what may come before or after them:
+    tests/test_turn_after_reversal.py and the others): more is a one-line ScenarioError, not a
+    run that never turns."""
     with pytest.raises(ScenarioError) as info:
         Scenario.from_dict(data)
     assert message in str(info.value) and "\n" not in str(info.value)
@@ -510,8 +498,8 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     for kind in ("reverse", "turn-left", "turn-left"):
         tried.request(kind)
     assert [r["request"] for r in tried.records()] == ["reverse", "turn-left", "turn-left"]
-    with pytest.raises(ControlError, match="up to six tunnels wide and six high"):
-        Simulation(box(8, 2, 20), seed=1, goal=None, max_steps=10).controller.request("turn-left")
+    with pytest.raises(ControlError, match="up to 128 tunnels side by side"):
+        Simulation(box(4, 258, 2), seed=1, goal=None, max_steps=10).controller.request("turn-left")
     alone = Simulation(box(8, 2, 2), seed=1, goal=None, max_steps=10).controller
     alone.request("turn-left")
     alone.request("reverse")

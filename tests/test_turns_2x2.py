@@ -113,27 +113,28 @@ def test_an_unsteered_robot_two_by_two_runs_without_a_junction_or_a_prep():
 
 
 def test_turns_of_a_box_two_by_two_are_accepted_and_wider_ones_refused():
-    """The scenario and the controller take a turn of a box a x 4 x 4, not of a x 4 x 14 (a
-    x 4 x 6 up to a x 4 x 12 turn too: tests/test_turns_grid.py)."""
+    """The scenario and the controller take a turn of a box a x 4 x 4 and of a x 4 x 14 (any
+    number stacked: tests/test_turns_grid.py), not of a x 258 x 4 (129 side by side: the roles
+    count lane ``k``'s prep in eight bits)."""
     ok = {"world": {"shape": "box", "sides": [8, 4, 4]}}
     Scenario.from_dict({**ok, "control": [{"request": "turn-left", "at": 3}]})
-    with pytest.raises(ValueError, match="six tunnels wide and six high"):
+    with pytest.raises(ValueError, match="up to 128 tunnels side by side"):
         Scenario.from_dict(
             {
-                "world": {"shape": "box", "sides": [8, 4, 14]},
+                "world": {"shape": "box", "sides": [8, 258, 4]},
                 "control": [{"request": "turn-right", "at": 3}],
             }
         )
     from robomotion_actors.runs.sim import Simulation
 
-    for sides, fine in (((8, 4, 4), True), ((8, 4, 14), False)):
+    for sides, fine in (((8, 4, 4), True), ((8, 4, 14), True), ((4, 258, 4), False)):
         sim = Simulation(box(*sides), seed=1, goal=None, max_steps=1, faults=Faults())
         tunnels = sorted({(unpack(p)[1] // 2, unpack(p)[2] // 2) for p in sim.world.pos})
         ctl = Controller(sim.runtime, tunnels, tunnel_of=TunnelOf(sim.world.pos))
         if fine:
             ctl.check("turn-left")
         else:
-            with pytest.raises(ControlError, match="six tunnels wide and six high"):
+            with pytest.raises(ControlError, match="up to 128 tunnels side by side"):
                 ctl.check("turn-left")
 
 

@@ -74,7 +74,7 @@ def test_turns_up_to_five_by_five_take_any_request_around_them_six_by_six_turn_o
     after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four and of the cube
     of side 10 (tests/test_steer_around_turns.py runs them); of six by anything two or more a
     turn, with no other request around it (not swept); of a line of six to eight, one reversal
-    after its turn."""
+    after its turn; of a line of nine or more and of the cube of side 14, a turn alone."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     around = (
         [turn, reverse],
@@ -104,32 +104,37 @@ def test_turns_up_to_five_by_five_take_any_request_around_them_six_by_six_turn_o
         for control in around[1:]:
             with pytest.raises(ValueError, match="reverses once after its turn"):
                 Scenario.from_dict({"world": world, "control": control})
-    with pytest.raises(ValueError, match="up to six tunnels wide and six high"):
-        Scenario.from_dict({"world": {"size": 14}, "control": [{"request": "turn-right", "at": 3}]})
+    # A line of nine or more, and seven or more by anything: a turn, with no request around it.
+    for world in ({"shape": "box", "sides": [8, 18, 2]}, {"size": 14}):
+        Scenario.from_dict({"world": world, "control": [turn]})
+        with pytest.raises(ValueError, match="reverses once after its turn"):
+            Scenario.from_dict({"world": world, "control": around[0]})
 
 
-def test_turns_of_up_to_six_by_six_and_lines_of_eight_are_accepted_not_more():
-    """Beyond four by four the scenario takes what the sweeps ran clean (up to six by six, the
-    cubes of side 10 and 12 among them; one tunnel high or wide and up to eight the other way),
-    not seven by anything two or more (not run) nor nine in a line."""
+def test_turns_of_up_to_128_tunnels_side_by_side_and_any_number_stacked_are_accepted():
+    """The scenario takes a turn of any robot up to a hundred and twenty-eight tunnels side by
+    side, any number stacked (the cubes of side 14, 16 and 20, seven and eight by anything, lines
+    of nine and more among them: swept up to the cube of side 16 and lines of twelve), not of 129
+    side by side (the roles count lane ``k``'s prep, ``2 k``, in eight bits)."""
     turn_at = [{"request": "turn-left", "at": 3}]
     for sides in (
         [8, 10, 2],
-        [8, 2, 10],
-        [8, 10, 8],
-        [8, 8, 10],
-        [8, 10, 10],
-        [8, 16, 2],
-        [8, 12, 10],
-        [8, 4, 12],
-        [8, 12, 6],
         [8, 12, 12],
+        [8, 14, 4],
+        [8, 4, 14],
+        [8, 16, 4],
+        [8, 16, 8],
+        [8, 14, 14],
+        [8, 18, 2],
+        [8, 2, 24],
+        [8, 256, 2],
+        [8, 2, 300],
     ):
         Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
-    for size in (10, 12):
+    for size in (10, 12, 14, 16, 20):
         Scenario.from_dict({"world": {"size": size}, "control": turn_at})
-    for sides in ([8, 14, 4], [8, 4, 14], [8, 14, 14], [8, 18, 2], [8, 2, 18]):
-        with pytest.raises(ValueError, match="up to six tunnels wide and six high"):
+    for sides in ([8, 258, 2], [8, 258, 4], [4, 300, 300]):
+        with pytest.raises(ValueError, match="up to 128 tunnels side by side"):
             Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
 
 
@@ -270,6 +275,43 @@ def test_six_tunnels_side_by_side_two_high_turn_and_travel_on_aligned(
     sides = (8, 12, 4)
     run = turned_route(sides, model, faults, tmp_path, kind, leg)
     check_turned(sides, kind, *run, ends=3)
+
+
+# -- eight side by side and more: the inner lanes of a right turn do not lead ------------------
+
+
+@pytest.mark.parametrize(("kind", "leg"), TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(
+    ("model", "faults"), SIX, ids=["serial", "synchronous", "asynchronous-drop-0.3"]
+)
+def test_eight_tunnels_side_by_side_two_high_turn_and_travel_on_aligned(
+    model, faults, kind, leg, tmp_path
+):
+    """Box 8 x 16 x 4 (eight by two tunnels, refused before: a right turn stopped, the lanes
+    a slice ahead of each other while the outer one decided, so that no slice had an L-group of
+    every lane for the prep; now an inner lane of a right turn takes the front only once the
+    lane outside it has: docs/turns.md, "Eight side by side and more"), +x 3, then 8 along the
+    new axis: lane ``k``'s junctions at ``d + 2 k``, both levels of each at one slice, and
+    afterwards each of the sixteen tunnels in its own cross-section of the new frame, their
+    ends at most six rows apart (lane 7's new section began fourteen rows behind lane 0's; 4 to
+    6 apart in these runs, backs and fronts)."""
+    sides = (8, 16, 4)
+    run = turned_route(sides, model, faults, tmp_path, kind, leg)
+    check_turned(sides, kind, *run, ends=6)
+
+
+def test_the_l_child_2_outside_an_inner_lane_of_a_right_turn_says_yes_once_past_the_front():
+    """J_PROBE from the tunnel at its ``side`` (the inner lane of a right turn) to the L-child-2
+    of the lane outside it: no while its L-group is the alt-frontend (the inner lane would lead
+    by a slice), yes once it is the true-frontend or a middle L-group; asked from its L-main it
+    still goes on outward."""
+    for status, answer in ((o.ALT_FRONT, (0,)), (o.TRUE_FRONT, (1,)), (o.MIDDLE, (1,))):
+        child = turn.LChild2(status, PX, PY, PZ)
+        assert child.on_question(FakeContext(), PY, o.JUNCTION, (turn.J_PROBE,)) == answer
+    child = turn.LChild2(o.ALT_FRONT, PX, PY, PZ)
+    ctx = FakeContext(touching=(PY, NY))
+    assert child.on_question(ctx, NY, o.JUNCTION, (turn.J_PROBE,)) is None
+    assert (PY, o.JUNCTION, (turn.J_PROBE,)) in ctx.asked
 
 
 def test_a_middle_level_asks_up_and_across_at_once_and_answers_on_both():

@@ -63,12 +63,16 @@ decides.  Its alt-frontend ``Y`` with the turn pending asks the inner tunnel's L
 (J_SIDE, relayed by the L-child-2 between them) to turn 2 slices on; the countdown goes on along
 the inner tunnel, L-main to L-main or in INIT-LMAIN, and the one told 0 is the inner tunnel's
 ``Y``.  An inner alt-frontend with the turn pending and no countdown takes the front only where
-the outer tunnel has an L-group at its slice (J_PROBE).  The inner L-groups from the slice behind
-the outer ``Y`` on drop their outer neighbour.  The outer junction's back row takes the backend
-status of its new section only once the inner tunnel's old section, beside it, is gone (J_GONE,
-from the inner junction's ``G``).  In the new frame the two sections are side neighbours (new side
-``+x``: the outer one's rows ``HAS_RIGHT``, those the inner front makes ``HAS_LEFT``), so the
-inner front waits for the outer columns and the outer back for the inner one.
+the outer tunnel has an L-group at its slice (J_PROBE); for a right turn (the inner tunnel at the
+outer one's ``side``, answered by the outer L-child-2) only once that L-group is no longer the
+alt-frontend, so that the inner lanes of many side by side do not each lead by a slice while the
+outer one decides (eight side by side, eight slices long: no slice with every lane for the
+prep).  The inner L-groups from the slice behind the outer ``Y`` on drop their outer
+neighbour.  The outer junction's back row takes the backend status of its new section only once
+the inner tunnel's old section, beside it, is gone (J_GONE, from the inner junction's ``G``).
+In the new frame the two sections are side neighbours (new side ``+x``: the outer one's rows
+``HAS_RIGHT``, those the inner front makes ``HAS_LEFT``), so the inner front waits for the outer
+columns and the outer back for the inner one.
 
 Two by two tunnels (box ``a x 4 x 4``): the bottom outer one decides, for all four.  Its ``Y``
 asks everyone first, committing nobody: the level above (J_LPREP), which asks the inner upper
@@ -77,8 +81,9 @@ it tells the inner bottom tunnel (J_SIDE, which commits only on yes), and only o
 level above (J_LEVEL), which held and so agrees, and tells the inner upper one (J_SIDE), which
 held too (:func:`decide_square`, :func:`level_prep`, :func:`side_prep`).
 
-Three or more side by side and grids (up to six by six, the cube of side 12): lane ``k``
-from the outer one turns ``2 k`` slices on (its counts in fields of eight bits).  A middle lane is
+Three or more side by side and grids (any number stacked, up to a hundred and twenty-eight
+side by side): lane ``k`` from the outer one turns ``2 k`` slices on (its counts in fields of
+eight bits, the only part of the protocol that depends on the size).  A middle lane is
 both: told its countdown by the lane outside it, its ``Y`` tells the lane inside it (J_SIDE,
 :func:`tell_inward`) before it takes the front.  Before anyone is committed everyone is asked: a
 tunnel asked or told from the side that has a tunnel inside it asks that one first (J_GPREP,
@@ -112,12 +117,11 @@ old section is behind it; once that is gone it is an ordinary L-main of the new 
 answers to a later turn's preps and decisions through it are its own (docs/turns.md, "Requests
 around the turns of the larger robots").
 
-Not built yet (see docs/turns.md): a turn of seven or more tunnels one way and two or more the
-other (the cube of side 14 and up), or of more than eight in a line: not swept, refused by the
-scenario; any request around a turn (after it, or a turn after a reversal) of six by anything
-two or more, and of a line of six to eight but one reversal after the turn (eight side by side,
-turned right, reversed, turned left: the lanes' ends more than a section apart, no slice for the
-prep across).
+Not built yet (see docs/turns.md): a turn of more than a hundred and twenty-eight side by
+side (the counts' eight bits), refused by the scenario; any request around a turn (after it, or a
+turn after a reversal) of six by anything two or more and of a line of nine or more, and of a
+line of six to eight but one reversal after the turn (eight side by side, turned right, reversed,
+turned left: the lanes' ends more than a section apart, no slice for the prep across).
 """
 
 from __future__ import annotations
@@ -1322,7 +1326,11 @@ def side_relay(c, ctx, face: int, body: tuple):
     answered, an L-group is here); J_SIDE goes on across, either way."""
     to_main, out = c.to_main(), c.outward()
     if body[0] == J_PROBE and face != to_main:
-        return (1,)
+        # (From the tunnel at its ``side``, the inner one of a right turn: yes once its own
+        # L-group is no longer the front, so that the inner lanes do not lead by a slice each
+        # while the outer one decides: eight side by side then had no slice with an L-group of
+        # every lane for the prep, box 8 x 16 x 4.)
+        return (0,) if c.status == o.ALT_FRONT else (1,)
     prep = len(body) == 6  # two by two: the prep of the inner upper level (its own bits)
     grid = body[0] == J_GPREP  # a grid's prep across (its own bits too)
     if face == to_main:

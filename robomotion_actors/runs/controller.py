@@ -75,19 +75,19 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
     return (y // 2, z // 2)
 
 
-LINE_TUNNELS = 8  # one tunnel high or wide: at most this many the other way
-GRID_TUNNELS = 6  # two or more both ways: at most this many each way (the cube of side 12)
+LINE_TUNNELS = 8  # a line (one tunnel high or wide) of up to this many reverses once after its turn
+TURN_LANES = 128  # a turn: at most this many side by side (lane k's prep counts 2 k in 8 bits)
 STEERED_TUNNELS = 5  # around a turn: at most this many each way (the cube of side 10)
 
 
 def turn_built(lanes: int, levels: int) -> bool:
-    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Up to six by
-    six (the cube of side 12), and a line of up to eight one tunnel high or wide: what the
-    sweeps ran clean (docs/turns.md, "Five or more side by side or stacked", "Requests around
-    the turns of the larger robots, and six by six")."""
-    if lanes == 1 or levels == 1:
-        return max(lanes, levels) <= LINE_TUNNELS
-    return lanes <= GRID_TUNNELS and levels <= GRID_TUNNELS
+    """Is a turn built for ``lanes`` tunnels side by side and ``levels`` stacked?  Any number
+    stacked, and up to a hundred and twenty-eight side by side: lane ``k``'s prep across carries
+    the count ``2 k``, which the roles keep in fields of eight bits (roles/turn.py ``_GTENT``,
+    ``_GPA_KEY``: up to 254); no other part of the protocol depends on the size (J_SIDE's
+    countdown is at most 3, J_GONE's 2, the levels agree top-down one by one).  Swept up to
+    the cube of side 16 and lines of twelve (docs/turns.md, "Eight side by side and more")."""
+    return 1 <= lanes <= TURN_LANES and levels >= 1
 
 
 def steered_built(lanes: int, levels: int) -> bool:
@@ -106,13 +106,14 @@ def steering_refusal(
 ) -> str | None:
     """Why request ``kind`` cannot go to a robot of ``lanes`` tunnels side by side and ``levels``
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
-    roles are built for: a reversal of any robot; a turn of a robot of up to six tunnels side by
-    side and up to six stacked (the cube of side 12 is six by six), or a line of up to eight
-    (:func:`turn_built`); any request after a turn, and a turn after a reversal, up to five by
-    five (the cube of side 10; :func:`steered_built`); a line of six to eight, one reversal
-    after its turn.  Beyond, a robot turns once, with no other request: six by two and more
-    were not swept, and eight side by side, turned right, reversed and turned left, stopped
-    (the lanes' ends more than a section apart: docs/turns.md).  The scenario's check and the
+    roles are built for: a reversal of any robot; a turn of a robot of any number of tunnels
+    stacked and up to a hundred and twenty-eight side by side (:func:`turn_built`); any request
+    after a turn, and a turn after a reversal, up to five by five (the cube of side 10;
+    :func:`steered_built`); a line of six to eight, one reversal after its turn.  Beyond, a
+    robot turns once, with no other request: six by two stopped once in 288 runs around its
+    turn, lines of nine or more were not swept around it, and eight side by side, turned right,
+    reversed and turned left, stopped (the lanes' ends more than a section apart:
+    docs/turns.md).  The scenario's check and the
     live controller's are both this one.  ``length``: the robot's slices (0: not known); four or
     more tunnels side by side turn only in a robot of at least eight (a right turn of a shorter
     one stopped: boxes 4 x 10 x 4, 4 x 16 x 2, 6 x 16 x 2; the sweeps ran length 8)."""
@@ -120,9 +121,8 @@ def steering_refusal(
         return None
     if kind != REVERSE and not turn_built(lanes, levels):
         return (
-            f"turns are built for a robot of up to {_word(GRID_TUNNELS)} tunnels wide and "
-            f"{_word(GRID_TUNNELS)} high, or one tunnel high or wide and up to "
-            f"{_word(LINE_TUNNELS)} the other way, only"
+            f"turns are built for a robot of up to {_word(TURN_LANES)} tunnels side by side, "
+            "only (the roles count lane k's prep, 2 k, in eight bits)"
         )
     if kind != REVERSE and lanes >= TURN_LANES_LONG and 0 < length < TURN_LENGTH:
         return (
@@ -133,7 +133,8 @@ def steering_refusal(
         return None
     line = lanes == 1 or levels == 1
     if line and kind == REVERSE and turns == 1 and not reversals:
-        return None  # a line of up to eight: one reversal after its turn
+        if max(lanes, levels) <= LINE_TUNNELS:
+            return None  # a line of up to eight: one reversal after its turn
     return (
         ("a request after a turn" if turns else "a turn after a reversal")
         + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels wide and "
