@@ -150,8 +150,8 @@ def test_some_runs_turn_on_an_l_shaped_route() -> None:
             ("+x", c.turn_at), (way, c.leg2)
         ]  # fmt: skip
         assert [(r.request, r.at_distance) for r in s.control] == [(f"turn-{c.turn}", c.turn_at)]
-    with pytest.raises(ValueError, match="at least eight slices long"):
-        replace(turning[0], sides=(6, 8, 2))  # four side by side, six slices long
+    with pytest.raises(ValueError, match="at least six slices long"):
+        replace(turning[0], sides=(4, 8, 2))  # four side by side, four slices long
     with pytest.raises(ValueError, match="a box that turns, with no reversal"):
         replace(turning[0], sides=(8, 16, 16))  # eight by eight: not built
     with pytest.raises(ValueError, match="with no reversal"):

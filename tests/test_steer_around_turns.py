@@ -362,3 +362,83 @@ def test_a_back_clear_answer_from_before_a_reversal_is_not_taken_by_the_next_che
     ctx = FakeContext(touching=(PY,))  # and went on, behind the path space
     assert child.on_question(ctx, NZ, o.READY_TO_DIS, (1,)) is None
     assert ctx.asked == [(PY, o.BACK_CLEAR, (PX,))]
+
+
+@pytest.mark.parametrize("status", [o.BACKEND, o.BACKEND_CLEAR], ids=["backend", "clear"])
+def test_a_backend_asked_a_prep_across_passes_it_on_to_its_front(status):
+    """A J_GPREP across reaches an inner lane at the decider's slice; in a short robot that
+    L-group can be the lane's backend (the inner lanes of a right turn run ahead, their backs
+    too).  It said no, the decider passed slice after slice, and a right turn of box 4 x 8 x 4
+    stopped (serial, drop 0.3, seed 1).  A backend passes the prep on ahead, as a middle L-group
+    does, and gives its front's answer."""
+    m = LMain(PX, PY, PZ, status, o.HAS_LEFT, initialized=True)
+    ctx = FakeContext(touching=(PX, NY))
+    prep = (turn_roles.J_GPREP, 8, 1, o.RIGHT, 0)
+    assert m.on_question(ctx, NY, o.JUNCTION, prep) is None
+    assert ctx.asked == [(PX, o.JUNCTION, (turn_roles.J_GPREP, 7, 1, o.RIGHT, 0))]
+    m.on_reply(ctx, PX, o.JUNCTION, (1,))
+    assert m.on_question(ctx, NY, o.JUNCTION, prep) == (1,)
+
+
+def test_a_middle_lane_asked_a_prep_across_asks_along_and_across_at_once():
+    """J_GPREP from the lane outside it to a middle L-main of a lane with another inside it: it
+    asks the lane inside it (J_GPREP, ``k + 2``) and its own tunnel ahead (``k - 1``) in the
+    same turn, and answers once both have: yes on two yeses; a no across while the answer
+    ahead is still out waits for it, then is a no.  One after the other (the answer across
+    first), the preps of six side by side took over 200 steps with no move (box 8 x 12 x 4, a
+    right turn then a left one, synchronous, drop 0.3, seed 1: the watchdog's deadlock)."""
+    flags = o.HAS_LEFT | o.HAS_RIGHT
+    prep = (turn_roles.J_GPREP, 4, 2, o.RIGHT, 0)
+    across = (PY, o.JUNCTION, (turn_roles.J_GPREP, 6, 2, o.RIGHT, 0))
+    along = (PX, o.JUNCTION, (turn_roles.J_GPREP, 3, 2, o.RIGHT, 0))
+    for first, second, answer in (((1,), (1,), (1,)), ((0,), (1,), (0,)), ((1,), (0,), (0,))):
+        m = LMain(PX, PY, PZ, o.MIDDLE, flags, initialized=True)
+        m.turns = 1  # one turn done: this request is the second
+        ctx = FakeContext(touching=(PX, NX, PY, NY))
+        assert m.on_question(ctx, NY, o.JUNCTION, prep) is None
+        assert sorted(ctx.asked) == sorted([across, along])
+        m.on_reply(ctx, PY, o.JUNCTION, first)  # across
+        assert m.on_question(ctx, NY, o.JUNCTION, prep) is None  # ahead: still out
+        m.on_reply(ctx, PX, o.JUNCTION, second)  # along
+        assert m.on_question(ctx, NY, o.JUNCTION, prep) == answer
+    # A no ahead is a no at once, the question across given up: after a turn the lane inside
+    # may have no L-group at this slice (asynchronous, drop 0.3, seed 2, box 8 x 12 x 4, S).
+    m = LMain(PX, PY, PZ, o.MIDDLE, flags, initialized=True)
+    m.turns = 1
+    ctx = FakeContext(touching=(PX, NX, PY, NY))
+    assert m.on_question(ctx, NY, o.JUNCTION, prep) is None
+    m.on_reply(ctx, PX, o.JUNCTION, (0,))
+    assert m.on_question(ctx, NY, o.JUNCTION, prep) == (0,)
+    assert ctx.cancelled == [(PY, o.JUNCTION)] and not ctx.asking(PY, o.JUNCTION)
+
+
+def test_the_prep_of_a_slice_passed_is_answered_no_by_an_l_main_asked_a_later_one():
+    """Two preps along one lane: the decider's at a slice it has since passed (still asked: the
+    lanes' L-mains between repeat their questions), and the one of the slice after, which asks
+    each L-main a count one larger.  An L-main that has passed the later one on ahead answers the
+    earlier no at once: taking turns at its one state (and at those ahead), neither was answered
+    (box 8 x 12 x 4, a right turn then a left one, synchronous, drop 0.3, seed 2)."""
+    m = LMain(PX, PY, PZ, o.MIDDLE, o.HAS_LEFT, initialized=True)
+    m.turns = 1
+    ctx = FakeContext(touching=(PX, NX, NY))
+    later = (turn_roles.J_GPREP, 9, 2, o.RIGHT, 0)
+    earlier = (turn_roles.J_GPREP, 8, 2, o.RIGHT, 0)
+    assert m.on_question(ctx, NX, o.JUNCTION, later) is None
+    assert ctx.asked == [(PX, o.JUNCTION, (turn_roles.J_GPREP, 8, 2, o.RIGHT, 0))]
+    assert m.on_question(ctx, NX, o.JUNCTION, earlier) == (0,)
+    assert len(ctx.asked) == 1  # the later one's question ahead stays
+    m.on_reply(ctx, PX, o.JUNCTION, (1,))
+    assert m.on_question(ctx, NX, o.JUNCTION, later) == (1,)
+
+
+@pytest.mark.parametrize("turn", TURNS, ids=["left", "right"])
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_six_tunnels_side_by_side_turn_twice_in_an_s(model, drop, turn, tmp_path):
+    """Box 8 x 12 x 2 (six lanes: any request around the turn was refused beyond five by five,
+    but one reversal after it): a turn, 5 along the new axis, a turn the other way, 4 on,
+    reversed, 4 back.  After the first turn the lanes' ends lie rows apart, so the second turn's
+    prep across goes a long way along each lane (asked along and across at once now): clean,
+    every L-main having acted on each request once."""
+    sims: list = []
+    route("s", (8, 12, 2), model, drop, turn, tmp_path, sims=sims)
+    acted_once(sims[0], "s")

@@ -294,34 +294,35 @@ def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
 
 
 @pytest.mark.parametrize(
-    ("sides", "refused"),
-    [((4, 10, 4), True), ((6, 16, 2), True), ((4, 8, 2), True), ((8, 10, 4), False),
-     ((4, 6, 4), False), ((4, 2, 16), False)],
-    ids=["4x10x4", "6x16x2", "4x8x2", "8x10x4", "4x6x4", "4x2x16"],
+    ("sides", "words"),
+    [((4, 10, 4), "six"), ((6, 16, 2), "eight"), ((4, 8, 2), "six"), ((8, 10, 4), None),
+     ((6, 8, 2), None), ((6, 10, 4), None), ((4, 6, 4), None), ((4, 2, 16), None)],
+    ids=["4x10x4", "6x16x2", "4x8x2", "8x10x4", "6x8x2", "6x10x4", "4x6x4", "4x2x16"],
 )  # fmt: skip
-def test_four_or_more_tunnels_side_by_side_turn_only_in_a_robot_eight_slices_long(sides, refused):
+def test_four_or_more_tunnels_side_by_side_turn_only_in_a_robot_long_enough(sides, words):
     """A right turn of five by two tunnels four slices long (box 4 x 10 x 4) stopped, as did
-    eight side by side four or six long; the sweeps ran length 8.  So the scenario, and the
-    live controller (which knows the slices of its robot from the start layout), refuse a turn
-    of four or more tunnels side by side in a shorter robot, in one line; fewer side by side
-    (stacked, too) turn at any length."""
+    four by four four long and eight side by side four or six long (the inner lanes' backs past
+    the slices where the prep across asks them; docs/turns.md).  So the scenario, and the live
+    controller (which knows the slices of its robot from the start layout), refuse a turn of
+    four or more tunnels side by side in a robot shorter than six slices or than its tunnels
+    side by side, in one line; fewer side by side (stacked, too) turn at any length."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
     data = {"world": {"shape": "box", "sides": list(sides)}}
     for request in ("turn-left", "turn-right"):
         control = {"control": [{"request": request, "at": 3}]}
-        if refused:
+        if words:
             with pytest.raises(ScenarioError) as info:
                 Scenario.from_dict({**data, **control})
             message = str(info.value)
-            assert "at least eight slices long" in message and "\n" not in message
+            assert f"at least {words} slices long" in message and "\n" not in message
         else:
             Scenario.from_dict({**data, **control})
     controller = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
     assert controller.length == sides[0]
-    if refused:
-        with pytest.raises(ControlError, match="at least eight slices long"):
+    if words:
+        with pytest.raises(ControlError, match=f"at least {words} slices long"):
             controller.request("turn-right")
     else:
         controller.request("turn-right")
@@ -457,9 +458,9 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     reversal (tests/test_turn_after_reversal.py), as one tunnel wide; a robot two by two turns
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
-    tunnels (tests/test_steer_around_turns.py), and any robot up to five by five, four stacked and
-    five side by side among them; six by two tunnels turn and are refused any other request after
-    it, and ten stacked are refused a turn, in one line."""
+    tunnels (tests/test_steer_around_turns.py), and any robot up to six by six, four stacked and
+    six side by side among them; a line of seven reverses once after its turn and is refused any
+    other request around it, and ten stacked are refused a turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -495,14 +496,18 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
         for kind in ("reverse", "turn-left", "turn-left"):
             ctl.request(kind)
     six = Simulation(box(8, 12, 4), seed=1, goal=None, max_steps=10).controller
-    six.request("turn-left")
+    for kind in ("turn-left", "reverse", "turn-left", "reverse", "turn-right"):
+        six.request(kind)  # six by two: any request around its turn
+    seven = Simulation(box(8, 14, 2), seed=1, goal=None, max_steps=10).controller
+    seven.request("turn-left")
+    seven.request("reverse")  # a line of seven: one reversal after its turn
     for kind in ("reverse", "turn-left"):
         with pytest.raises(ControlError, match="a request after a turn is built"):
-            six.request(kind)
-    six = Simulation(box(8, 12, 4), seed=1, goal=None, max_steps=10).controller
-    six.request("reverse")
+            seven.request(kind)
+    seven = Simulation(box(8, 14, 2), seed=1, goal=None, max_steps=10).controller
+    seven.request("reverse")
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
-        six.request("turn-left")
+        seven.request("turn-left")
     # (The routes sweep's --unbuilt: a controller told to send what it would refuse, to try it.)
     tried = Simulation(
         box(8, 12, 4), seed=1, goal=None, max_steps=10, controller_options={"unbuilt": True}

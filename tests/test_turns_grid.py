@@ -69,12 +69,11 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
     check_turned(sides, kind, *run, ends=3)
 
 
-def test_turns_up_to_five_by_five_take_any_request_around_them_six_by_six_turn_once():
+def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reverse_once():
     """The scenario takes any request around a turn (a reversal, two, a second turn, a turn
-    after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four and of the cube
-    of side 10 (tests/test_steer_around_turns.py runs them); of six by anything two or more a
-    turn, with no other request around it (not swept); of a line of six to eight, one reversal
-    after its turn."""
+    after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four, of the cubes
+    of side 10 and 12, of six by two and of a line of six (tests/test_steer_around_turns.py runs
+    some); of a line of seven or eight, one reversal after its turn."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     around = (
         [turn, reverse],
@@ -87,18 +86,16 @@ def test_turns_up_to_five_by_five_take_any_request_around_them_six_by_six_turn_o
         {"size": 10},
         {"shape": "box", "sides": [8, 6, 4]},
         {"shape": "box", "sides": [8, 10, 8]},
+        {"size": 12},
+        {"shape": "box", "sides": [8, 12, 4]},
+        {"shape": "box", "sides": [8, 12, 2]},
+        {"shape": "box", "sides": [8, 2, 12]},
     ):
         for control in around:
             Scenario.from_dict({"world": world, "control": control})
-    for world in ({"size": 12}, {"shape": "box", "sides": [8, 12, 4]}):
-        Scenario.from_dict({"world": world, "control": [turn]})
-        for control in around:
-            Scenario.from_dict({"world": world, "control": control[:1]})
-            with pytest.raises(ValueError, match="up to five tunnels wide and five high, only"):
-                Scenario.from_dict({"world": world, "control": control})
-    # A line of six to eight: one reversal after its turn, nothing else around it (eight side by
-    # side, turned right, reversed and turned left, stopped: docs/turns.md).
-    for sides in ([8, 16, 2], [8, 2, 16], [8, 12, 2]):
+    # A line of seven or eight: one reversal after its turn, nothing else around it (eight side
+    # by side, turned right, reversed and turned left, stopped: docs/turns.md).
+    for sides in ([8, 16, 2], [8, 2, 16], [8, 14, 2]):
         world = {"shape": "box", "sides": sides}
         Scenario.from_dict({"world": world, "control": around[0]})
         for control in around[1:]:
@@ -137,30 +134,33 @@ def test_turns_of_up_to_six_by_six_and_lines_of_eight_are_accepted_not_more():
 # tunnel at +side, the ones inside it at -side) ---------------------------------------------------
 
 
-def test_a_grid_prep_from_the_side_asks_the_tunnel_inside_first_then_goes_along():
+def test_a_grid_prep_from_the_side_asks_the_tunnel_inside_and_along_at_once():
     """J_GPREP (countdown 4) from the outer side to a middle L-group with a tunnel inside it: it
-    asks that one J_GPREP with 6 first (its -side face); on its yes it passes the prep on along
-    its own tunnel (countdown 3) and answers only with that answer; nothing is committed (no
-    countdown, neighbours kept)."""
+    asks that one J_GPREP with 6 (its -side face) and passes the prep on along its own tunnel
+    (countdown 3) in the same turn (one after the other, six side by side took over 200 steps
+    with no move: docs/turns.md, "Requests around the turn of six by two: the preps"), and
+    answers once both have; nothing is committed (no countdown, neighbours kept)."""
     main = LMain(PX, PY, PZ, o.MIDDLE, o.initial_flags(o.HAS_LEFT | o.HAS_RIGHT), True)
     ctx = FakeContext(touching=(PX, NX, PY, NY, PZ))
     word = (turn.J_GPREP, 4, 1, o.LEFT, 0)
     assert main.on_question(ctx, PY, o.JUNCTION, word) is None
-    assert ctx.asked == [(NY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0))]
+    assert ctx.asked == [
+        (NY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0)),
+        (PX, o.JUNCTION, (turn.J_GPREP, 3, 1, o.LEFT, 0)),
+    ]
     main.on_reply(ctx, NY, o.JUNCTION, (1,))
-    ctx.asked.clear()
-    assert main.on_question(ctx, PY, o.JUNCTION, word) is None
-    assert ctx.asked == [(PX, o.JUNCTION, (turn.J_GPREP, 3, 1, o.LEFT, 0))]
+    assert main.on_question(ctx, PY, o.JUNCTION, word) is None  # along: still out
     main.on_reply(ctx, PX, o.JUNCTION, (1,))
     assert main.on_question(ctx, PY, o.JUNCTION, word) == (1,)
     assert turn.side_k(main) < 0 and main.flags & o.HAS_LEFT and main.flags & o.HAS_RIGHT
-    # A no from inside is a no, and nothing is passed on along.
+    # A no from inside is a no, once the answer along has come.
     main = LMain(PX, PY, PZ, o.MIDDLE, o.initial_flags(o.HAS_LEFT | o.HAS_RIGHT), True)
     ctx = FakeContext(touching=(PX, NX, PY, NY, PZ))
     main.on_question(ctx, PY, o.JUNCTION, word)
     main.on_reply(ctx, NY, o.JUNCTION, (0,))
-    ctx.asked.clear()
-    assert main.on_question(ctx, PY, o.JUNCTION, word) == (0,) and ctx.asked == []
+    assert main.on_question(ctx, PY, o.JUNCTION, word) is None
+    main.on_reply(ctx, PX, o.JUNCTION, (1,))
+    assert main.on_question(ctx, PY, o.JUNCTION, word) == (0,)
 
 
 def test_a_grid_prep_holds_the_front_one_slice_before_its_turning_slice():
@@ -208,7 +208,10 @@ def test_a_grid_prep_carries_a_countdown_of_a_lane_far_inside():
     main = LMain(PX, PY, PZ, o.MIDDLE, o.initial_flags(o.HAS_LEFT | o.HAS_RIGHT), True)
     ctx = FakeContext(touching=(PX, NX, PY, NY, PZ))
     assert main.on_question(ctx, PY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0)) is None
-    assert ctx.asked == [(NY, o.JUNCTION, (turn.J_GPREP, 8, 1, o.LEFT, 0))]
+    assert ctx.asked == [
+        (NY, o.JUNCTION, (turn.J_GPREP, 8, 1, o.LEFT, 0)),
+        (PX, o.JUNCTION, (turn.J_GPREP, 5, 1, o.LEFT, 0)),
+    ]
     main.on_reply(ctx, NY, o.JUNCTION, (1,))
     ctx.asked.clear()
     assert main.on_question(ctx, PY, o.JUNCTION, (turn.J_GPREP, 6, 1, o.LEFT, 0)) is None

@@ -82,7 +82,7 @@ def test_stacked_tunnels_may_turn_and_take_any_request_around_it_up_to_five():
     """The scenario takes a turn of a box a x 2 x 6 up to a x 2 x 10, and any request around it
     (a reversal after it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py,
     the sweeps of docs/turns.md); of a x 2 x 16 a turn and one reversal after it; of a x 4 x 12
-    (six stacked two wide) a turn and nothing after it (not swept)."""
+    (six stacked two wide) a turn; of a x 2 x 14 (seven stacked) no second turn."""
     for sides, control in (
         ([8, 2, 6], [("turn-left", 3)]),
         ([8, 2, 6], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]),
@@ -111,7 +111,7 @@ def test_stacked_tunnels_may_turn_and_take_any_request_around_it_up_to_five():
     with pytest.raises(ValueError, match="the larger ones turn once"):
         Scenario.from_dict(
             {
-                "world": {"shape": "box", "sides": [8, 4, 12]},
+                "world": {"shape": "box", "sides": [8, 2, 14]},
                 "control": [
                     {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
                 ],

@@ -103,7 +103,7 @@ junction's row with no left neighbour takes the outer tunnel as one once reverse
 
 A turn after a reversal needs nothing more: every role here reads its frame from its L-group
 (reversed, ``side`` stays: facing ``-x`` a left turn goes away from it, as a first right turn).
-So for every shape that turns up to five by five (swept), any request may follow a turn or a
+So for every shape that turns up to six by six (swept), any request may follow a turn or a
 reversal; a reversed alt-frontend of a stacked robot comes apart top-down as any
 backend (``LMain._reverse``; docs/turns.md, "Requests around a turn of stacked tunnels").
 
@@ -112,12 +112,19 @@ old section is behind it; once that is gone it is an ordinary L-main of the new 
 answers to a later turn's preps and decisions through it are its own (docs/turns.md, "Requests
 around the turns of the larger robots").
 
+A J_GPREP asked from the side is asked on along the L-main's tunnel and across to the lane
+inside it at once, and answered once both have (a no ahead at once); a backend passes it on
+ahead as a middle L-group does (an inner lane's back can be at the slice asked in a short
+robot); and an L-main that has passed on a prep with a larger count (a later slice's) answers
+a smaller one no (:func:`grid_prep`; docs/turns.md, "Four or more side by side in a short
+robot", "Requests around the turn of six by two: the preps").
+
 Not built yet (see docs/turns.md): a turn of seven or more tunnels one way and two or more the
 other (the cube of side 14 and up), or of more than eight in a line: not swept, refused by the
-scenario; any request around a turn (after it, or a turn after a reversal) of six by anything
-two or more, and of a line of six to eight but one reversal after the turn (eight side by side,
-turned right, reversed, turned left: the lanes' ends more than a section apart, no slice for the
-prep across).
+scenario; any request around a turn (after it, or a turn after a reversal) of a line of seven
+or eight but one reversal after the turn (eight side by side, turned right, reversed, turned
+left: the lanes' ends more than a section apart, no slice for the prep across); a turn of four
+or more side by side in a robot shorter than six slices or than its tunnels side by side.
 """
 
 from __future__ import annotations
@@ -1702,24 +1709,45 @@ def grid_prep(m: LMain, ctx, face: int, body: tuple):
     _, k, count, turn, rev = body
     if rev != m.rev or count != m.turn + 1:
         return (0,)
+    if _side_state(m, _GPA) == 1 and (m.flags >> _GPA_KEY & _GK_BITS) > k + 1:
+        # The prep of a slice the decider has passed (a later slice's asks this L-main a larger
+        # count): no at once.  Both passed on ahead, the two took turns at the one state of the
+        # L-mains ahead, and neither was answered (box 8 x 12 x 4, S, synchronous, drop 0.3,
+        # seed 2, right).
+        return (0,)
+    across = True
     if face != OPPOSITE[m.fwd] and face != m.fwd:
         across = prep_across(m, ctx, count, turn, k + 2)
-        if across is not True:
-            return across
     status = m.status
-    ahead = status == o.MIDDLE or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
+    # (A backend passes it on too: the tunnel's front is ahead of it.  In a short robot an
+    # inner lane's back can be at the asking slice: said no, the decider passed slice after
+    # slice, and a right turn of box 4 x 10 x 4 stopped.)
+    ahead = status == o.MIDDLE or status == o.BACKEND or status == o.BACKEND_CLEAR
+    ahead = ahead or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
+    if across is not True and not (ahead and k >= 1):
+        return across  # a front: only once the tunnel inside it has said yes
     if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
         return None  # the L-main ahead is being made: asked once it is
     if ahead and k >= 1:
+        # Along its tunnel and across at once (one after the other, the preps of six side by
+        # side took over 200 steps with nothing moving: box 8 x 12 x 4, a second turn), and
+        # answered once both have: yes on two yeses, else no.
         state = _side_state(m, _GPA) if (m.flags >> _GPA_KEY & _GK_BITS) == k + 1 else 0
         if state == 0 or (state == 1 and not ctx.asking(m.fwd, o.JUNCTION)):
             ctx.ask(m.fwd, o.JUNCTION, (J_GPREP, k - 1, count, turn, rev))
             _set_bits(m, _GPA, 1)
             m.flags = m.flags & ~(_GK_BITS << _GPA_KEY) | (k + 1) << _GPA_KEY
             return None
-        if state == 1:
+        if state == 3 and across is None:
+            # No ahead: no, whatever the lane inside it says (it may have no L-group at this
+            # slice: the ends of six lanes after a turn lie rows apart, and the question
+            # across went unanswered, asynchronous, drop 0.3, seed 2, box 8 x 12 x 4, S).
+            ctx.cancel(m.side if m.flags & _GPL_FACE else OPPOSITE[m.side], o.JUNCTION)
+            _set_bits(m, _GPL, 0)
+            return (0,)
+        if state == 1 or across is None:
             return None
-        return (1 if state == 2 else 0,)
+        return (1 if state == 2 and across is True else 0,)
     if status == o.ALT_FRONT and k >= 1:
         if k == 1 and (m.phase != 0 or ctx.asking(OPPOSITE[m.fwd], o.STOP_BEING_FRONTEND)):
             return (0,)

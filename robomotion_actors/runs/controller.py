@@ -77,7 +77,7 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 LINE_TUNNELS = 8  # one tunnel high or wide: at most this many the other way
 GRID_TUNNELS = 6  # two or more both ways: at most this many each way (the cube of side 12)
-STEERED_TUNNELS = 5  # around a turn: at most this many each way (the cube of side 10)
+STEERED_TUNNELS = 6  # around a turn: at most this many each way (the cube of side 12)
 
 
 def turn_built(lanes: int, levels: int) -> bool:
@@ -92,13 +92,23 @@ def turn_built(lanes: int, levels: int) -> bool:
 
 def steered_built(lanes: int, levels: int) -> bool:
     """Are requests around a turn built (any request after it, a turn after a reversal)?  Up
-    to five tunnels side by side and five stacked, the cube of side 10 among them: what the
-    sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots")."""
+    to six tunnels side by side and six stacked, the cubes of side 10 and 12 among them: what
+    the sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
+    "Requests around the turn of six by two: the preps")."""
     return lanes <= STEERED_TUNNELS and levels <= STEERED_TUNNELS
 
 
 TURN_LANES_LONG = 4  # this many tunnels side by side or more turn only in a robot of ...
-TURN_LENGTH = 8  # ... at least this many slices (what the sweeps ran: shorter ones stopped)
+SHORT_LENGTH = 6  # ... at least this many slices, and at least as many as its tunnels side by
+# side (docs/turns.md, "Four or more side by side in a short robot": shorter ones stopped)
+TURN_LENGTH = 8  # the length the sweeps of five or more side by side ran (the soak draws its
+# turning runs of four or more side by side at least this long)
+
+
+def turn_length(lanes: int) -> int:
+    """The fewest slices a robot of ``lanes`` tunnels side by side turns in (0: any; a box's
+    sides are even)."""
+    return max(lanes + lanes % 2, SHORT_LENGTH) if lanes >= TURN_LANES_LONG else 0
 
 
 def steering_refusal(
@@ -108,14 +118,16 @@ def steering_refusal(
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
     roles are built for: a reversal of any robot; a turn of a robot of up to six tunnels side by
     side and up to six stacked (the cube of side 12 is six by six), or a line of up to eight
-    (:func:`turn_built`); any request after a turn, and a turn after a reversal, up to five by
-    five (the cube of side 10; :func:`steered_built`); a line of six to eight, one reversal
-    after its turn.  Beyond, a robot turns once, with no other request: six by two and more
-    were not swept, and eight side by side, turned right, reversed and turned left, stopped
-    (the lanes' ends more than a section apart: docs/turns.md).  The scenario's check and the
+    (:func:`turn_built`); any request after a turn, and a turn after a reversal, up to six by
+    six (the cube of side 12; :func:`steered_built`); a line of seven or eight, one reversal
+    after its turn.  Beyond, a robot turns once, with no other request: eight side by side,
+    turned right, reversed and turned left, stopped (the lanes' ends more than a section
+    apart: docs/turns.md).  The scenario's check and the
     live controller's are both this one.  ``length``: the robot's slices (0: not known); four or
-    more tunnels side by side turn only in a robot of at least eight (a right turn of a shorter
-    one stopped: boxes 4 x 10 x 4, 4 x 16 x 2, 6 x 16 x 2; the sweeps ran length 8)."""
+    more tunnels side by side turn only in a robot at least six slices long and at least as long
+    as its tunnels side by side (:func:`turn_length`: a right turn of a shorter one stopped, its
+    inner lanes' backs past the slices where the prep across asks them: boxes 4 x 8 x 8,
+    4 x 10 x 4, 4 x 16 x 2, 6 x 16 x 2; swept clean: lengths 6 to 12)."""
     if kind == REVERSE and not turns:
         return None
     if kind != REVERSE and not turn_built(lanes, levels):
@@ -124,10 +136,10 @@ def steering_refusal(
             f"{_word(GRID_TUNNELS)} high, or one tunnel high or wide and up to "
             f"{_word(LINE_TUNNELS)} the other way, only"
         )
-    if kind != REVERSE and lanes >= TURN_LANES_LONG and 0 < length < TURN_LENGTH:
+    if kind != REVERSE and 0 < length < turn_length(lanes):
         return (
-            f"a turn of {_word(TURN_LANES_LONG)} or more tunnels side by side is built for a "
-            f"robot at least {_word(TURN_LENGTH)} slices long, only (this one: {length})"
+            f"a turn of {_word(lanes)} tunnels side by side is built for a robot at least "
+            f"{_word(turn_length(lanes))} slices long, only (this one: {length})"
         )
     if not (turns or reversals) or steered_built(lanes, levels):
         return None
