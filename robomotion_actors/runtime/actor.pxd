@@ -17,6 +17,8 @@ cdef class Role:
 cdef class Module:
     cdef public long long id
     cdef public object role
+    cdef public int mail_face
+    cdef public tuple mail_env
     cdef public list mail
     cdef public Endpoint ep
     cdef public bint keep

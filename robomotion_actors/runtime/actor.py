@@ -85,20 +85,26 @@ def _restore(cls: type, slots: dict, extra: dict | None) -> Role:
 
 
 class Module:
-    """One actor.  ``mail`` is ``None`` or a flat list ``[face, envelope, face,
-    envelope, ...]``, oldest first (no pair tuple to allocate a message).
+    """One actor.  Its mailbox, oldest first: the first waiting message in
+    ``mail_face`` and ``mail_env`` (``None``: no mail), held in the module itself
+    (no list to allocate, and no cold object to read, for a single message), and
+    the later ones in ``mail``, ``None`` or a flat list ``[face, envelope, face,
+    envelope, ...]`` (no pair tuple to allocate a message).
 
     What the move notifications write for the modules around a move (which faces
     changed, which faces wake it) is kept by the runtime in flat arrays by module
     id, not here: see :class:`~robomotion_actors.runtime.base.Runtime`."""
 
     __slots__ = (
-        "id", "role", "mail", "ep", "keep", "moved", "moves", "req", "rank", "ticks", "until",
+        "id", "role", "mail_face", "mail_env", "mail", "ep", "keep", "moved", "moves", "req",
+        "rank", "ticks", "until",
     )
 
     def __init__(self, mid: int, role: Role, rank: int = 0) -> None:
         self.id = mid
         self.role = role
+        self.mail_face = 0
+        self.mail_env: tuple | None = None
         self.mail: list | None = None
         self.ep: Endpoint | None = None
         self.keep = False  # the role asked for another turn
@@ -108,3 +114,9 @@ class Module:
         self.rank = rank  # place in the scheduling order
         self.ticks = 0  # turns taken (the module's own clock)
         self.until = 0  # inactive (paused) until this step
+
+    def waiting(self) -> int:
+        """How many messages wait in its mailbox."""
+        if self.mail_env is None:
+            return 0
+        return 1 + (len(self.mail) // 2 if self.mail else 0)

@@ -45,8 +45,11 @@ cdef class Runtime:
     @cython.locals(mail=list)
     cpdef bint _land(self, Module m, int face, env) except -1
     @cython.locals(ctx=Context, mail=list, how=cython.longlong, ep=Endpoint, i=Py_ssize_t,
-                   face=int, env=tuple, role=Role)
+                   face=int, env=tuple, role=Role, tick=cython.longlong, every=cython.longlong,
+                   key=cython.longlong, entry=list)
     cpdef turn(self, Module m)
+    @cython.locals(role=Role, ep=Endpoint)
+    cdef int _read(self, Module m, Context ctx, int face, tuple env) except -1
     cpdef wake_later(self, Module m)
     cpdef pause(self, Module m, steps)
     cpdef switch_role(self, Module m, role)

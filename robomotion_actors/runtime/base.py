@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from protocols.messages import Tag
-from protocols.qr import Endpoint, dispatch
+from protocols.qr import Endpoint
 
 from ..physics.authority import Authority, Move
 from ..physics.lattice import DELTA, OPPOSITE
@@ -28,6 +28,8 @@ except ImportError:  # pure Python without Cython installed
     COMPILED = False
 
 TELL = int(Tag.TELL)
+QUESTION = int(Tag.QUESTION)
+REPLY = int(Tag.REPLY)
 CONTROLLER_FACE = 6  # where the external controller's broadcasts arrive (not a face)
 
 
@@ -210,18 +212,24 @@ class Runtime:
     def _land(self, m: Module, face: int, env: tuple) -> bool:
         """The envelope reaches ``m``'s mailbox, unless it is full; ``m`` is not
         woken here."""
-        mail = m.mail
-        if mail is None:
-            # A fresh list (hot from the interpreter's free list) rather than one
-            # kept per module: less memory, and one cold object less a message.
-            m.mail = [face, env]
-        elif self._capacity and len(mail) >= 2 * self._capacity:
-            self.overflow += 1
-            self.dropped += 1
-            return False
+        if m.mail_env is None:
+            # The first message waits in the module itself: no list to make, and
+            # none to read at the turn.
+            m.mail_face = face
+            m.mail_env = env
         else:
-            mail.append(face)
-            mail.append(env)
+            mail = m.mail
+            if self._capacity and (2 if mail is None else len(mail) + 2) >= 2 * self._capacity:
+                self.overflow += 1
+                self.dropped += 1
+                return False
+            if mail is None:
+                # A fresh list (hot from the interpreter's free list) rather than
+                # one kept per module: less memory, and one cold object less.
+                m.mail = [face, env]
+            else:
+                mail.append(face)
+                mail.append(env)
         self.delivered += 1
         return True
 
@@ -239,7 +247,10 @@ class Runtime:
                 self.controller_dropped += 1
                 continue
             m = modules[mid]
-            if m.mail is None:
+            if m.mail_env is None:
+                m.mail_face = CONTROLLER_FACE
+                m.mail_env = env
+            elif m.mail is None:
                 m.mail = [CONTROLLER_FACE, env]
             else:
                 m.mail.append(CONTROLLER_FACE)
@@ -268,33 +279,73 @@ class Runtime:
             how, m.moved = m.moved, 0
             role = m.role
             role.on_moved(ctx, how)
-        mail = m.mail
-        if mail:
-            # (A move during the loop clears the mailbox in place, which ends it:
-            # what was left was meant for the place the module left.)
-            i = 0
-            while i < len(mail):
-                face = mail[i]
-                env = mail[i + 1]
-                i += 2
-                if env[0] == TELL:
-                    role = m.role  # (read again: a message may have changed it)
-                    role.on_tell(ctx, face, env[1], env[3])
-                else:
-                    ep = m.ep or self.endpoint(m)
-                    dispatch(ep, m.role, ctx, face, env, ctx.send)
-                    self._remembered[m.id] = ep.remembered
+        env = m.mail_env
+        if env is not None:
+            # (A move during the loop empties the mailbox, the list in place, which
+            # ends it: what was left was meant for the place the module left.  The
+            # messages stay in the mailbox until the loop ends.)
+            self._read(m, ctx, m.mail_face, env)
+            mail = m.mail
+            if mail is not None and m.mail_env is not None:
+                i = 0
+                while i < len(mail):
+                    face = mail[i]
+                    env = mail[i + 1]
+                    i += 2
+                    self._read(m, ctx, face, env)
+            m.mail_env = None
             m.mail = None
         role = m.role
         role.on_tick(ctx)
         self._sensed[m.id] = 0
         ep = m.ep
-        if ep is not None and ep.pending:
-            for face, env in ep.due(m.ticks, self.retry_every):
-                self.send(m, face, env)
+        if ep is not None and ep._out is not None:
+            # The questions due (``Endpoint.due``, without the list of pairs): each
+            # the first time, then once ``retry_every`` ticks have passed, in the
+            # order of their (face, kind).  (Sending runs no role code: the table
+            # does not change while it is read.)
+            tick = m.ticks
+            every = self.retry_every
+            if every < 1:
+                raise ValueError(f"retry_every must be at least 1, got {every}")
+            for key, entry in ep._out.items():
+                last = entry[1]
+                if last is None or tick - last >= every:
+                    entry[1] = tick
+                    self.send(m, key >> 16, entry[0])
             m.keep = True
         if m.keep:
             self.wake_later(m)
+
+    def _read(self, m: Module, ctx: Context, face: int, env: tuple) -> int:
+        """Deliver one received envelope (``protocols.qr.dispatch``, with the
+        module's endpoint, its role read again, and the runtime's ``send``): a
+        TELL to ``on_tell``; a QUESTION answered already gets the same reply
+        again, a late copy of a replaced one is dropped, else ``on_question``
+        runs and its reply, unless None, is sent back and remembered; a REPLY
+        to an outstanding question reaches ``on_reply`` once."""
+        role = m.role  # (read again: a message may have changed it)
+        tag = env[0]
+        if tag == TELL:
+            role.on_tell(ctx, face, env[1], env[3])
+            return 0
+        ep = m.ep or self.endpoint(m)
+        if tag == QUESTION:
+            cached = ep.cached_reply(face, env)
+            if cached is not None:
+                self.send(m, face, cached)
+            elif not ep.stale(face, env):
+                body = role.on_question(ctx, face, env[1], env[3])
+                if body is not None:
+                    self.send(m, face, ep.answer(face, env, body))
+        elif tag == REPLY:
+            body = ep.match_reply(face, env)
+            if body is not None:
+                role.on_reply(ctx, face, env[1], body)
+        else:
+            raise ValueError(f"unknown tag {tag!r} in envelope {env!r}")
+        self._remembered[m.id] = ep.remembered
+        return 0
 
     def wake_later(self, m: Module) -> None:
         """Another turn at the module's next opportunity (not this step)."""
@@ -336,9 +387,12 @@ class Runtime:
             # Every face link of a module that moved broke: what it had received
             # there but not read yet was meant for the place it left.
             self._sensed[mid] = 0x3F
-            if m.mail:
-                self.stale += len(m.mail) // 2
-                m.mail.clear()
+            if m.mail_env is not None:
+                self.stale += 1
+                m.mail_env = None
+                if m.mail:
+                    self.stale += len(m.mail) // 2
+                    m.mail.clear()
             if m.ep is not None:
                 # Its neighbours are new: questions asked of the old ones, and the
                 # replies remembered for them, no longer mean anything.

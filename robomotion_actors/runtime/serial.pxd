@@ -6,6 +6,9 @@ from .actor cimport Module
 from .base cimport Runtime
 
 
+cdef bint COMPILED
+
+
 cdef class SerialRuntime(Runtime):
     cdef public list by_rank
     cdef public bytearray _due, _due_next
@@ -16,5 +19,6 @@ cdef class SerialRuntime(Runtime):
     cpdef wake(self, Module m)
     cpdef pause(self, Module m, steps)
     cpdef request_move(self, Module m, int face, kind, b)
-    @cython.locals(t=cython.longlong, due=bytearray, by_rank=list, r=Py_ssize_t)
+    @cython.locals(t=cython.longlong, due=bytearray, by_rank=list, r=Py_ssize_t,
+                   flags="unsigned char[::1]", n=Py_ssize_t)
     cpdef step(self)

@@ -14,6 +14,13 @@ from ..random_streams import stream
 from .actor import DENIED, Module
 from .base import Runtime
 
+try:
+    import cython
+
+    COMPILED = cython.compiled
+except ImportError:  # pure Python without Cython installed
+    COMPILED = False
+
 
 class SerialRuntime(Runtime):
     model = "serial"
@@ -80,12 +87,26 @@ class SerialRuntime(Runtime):
         for m in self._timers.pop(t, ()):
             self.wake(m)
         by_rank = self.by_rank
-        r = due.find(1)
-        while r >= 0:
-            due[r] = 0
-            self._rank = r
-            self.turn(by_rank[r])
-            r = due.find(1, r + 1)
+        if COMPILED:  # (the same scan, in C over the flags' bytes)
+            flags = due
+            n = len(due)
+            r = 0
+            while True:
+                while r < n and flags[r] == 0:
+                    r += 1
+                if r >= n:
+                    break
+                flags[r] = 0
+                self._rank = r
+                self.turn(by_rank[r])
+                r += 1
+        else:
+            r = due.find(1)
+            while r >= 0:
+                due[r] = 0
+                self._rank = r
+                self.turn(by_rank[r])
+                r = due.find(1, r + 1)
         self._rank = len(self.modules)
         self.authority.end_step(t)
         return self.authority.moves
