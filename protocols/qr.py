@@ -162,7 +162,10 @@ class Endpoint:
             return None
         key = face << 16 | env[1]
         entry = out.get(key)
-        if entry is None or entry[0][2] != env[2]:
+        if entry is None:
+            return None
+        question = entry[0]
+        if question[2] != env[2]:
             return None
         del out[key]
         if not out:

@@ -2,6 +2,8 @@
 
 cimport cython
 
+from protocols.qr cimport Endpoint
+
 from ..physics.world cimport World
 
 from .actor cimport Module
@@ -20,6 +22,12 @@ cdef class Context:
 
     # ``send`` stays ``def``: it is handed around as a bound method.
     cpdef tell(self, int face, kind, body=*)
+    @cython.locals(ep=Endpoint)
+    cpdef ask(self, face, kind, body=*)
+    @cython.locals(ep=Endpoint)
+    cpdef cancel(self, face, kind)
+    @cython.locals(ep=Endpoint)
+    cpdef bint asking(self, face, kind) except -1
     @cython.locals(c=cython.longlong, step=cython.longlong)
     cpdef bint touching(self, int face) except -1
     cpdef bint on_ground(self, int face) except -1

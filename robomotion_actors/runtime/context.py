@@ -52,7 +52,8 @@ class Context:
     def ask(self, face: int, kind: int, body: tuple = ()) -> None:
         """Ask the neighbour on ``face``; repeated until ``on_reply`` or ``cancel``.
         Asking again on the same ``(face, kind)`` replaces the earlier question."""
-        self._rt.endpoint(self._m).ask(face, kind, body)
+        ep = self._rt.endpoint(self._m)
+        ep.ask(face, kind, body)
 
     def cancel(self, face: int, kind: int) -> None:
         """Stop asking ``kind`` on ``face``."""
