@@ -381,6 +381,32 @@ def route_run(
     }  # fmt: skip
 
 
+def _boxes(text: str) -> list[tuple[int, int, int]]:
+    """``--boxes``: ``LxWxH`` boxes, comma-separated, as the scenario's box (even sides, the
+    length at least 4, width and height at least 2)."""
+    boxes = []
+    for b in text.split(","):
+        try:
+            sides = tuple(int(v) for v in b.split("x"))
+        except ValueError:
+            sides = ()
+        if len(sides) != 3 or any(v % 2 for v in sides) or sides[0] < 4 or min(sides) < 2:
+            raise argparse.ArgumentTypeError(
+                f"{b!r}: a box is LENGTHxWIDTHxHEIGHT, even sides, length >= 4, others >= 2"
+            )
+        boxes.append(sides)
+    return boxes
+
+
+def _families(text: str) -> list[str]:
+    """``--routes``: families of :data:`ROUTES`, comma-separated."""
+    families = [f for f in text.split(",") if f]
+    for f in families:
+        if f not in ROUTES:
+            raise argparse.ArgumentTypeError(f"{f!r}: choose from {', '.join(ROUTES)}")
+    return families
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--side", type=int, default=8)
@@ -401,8 +427,12 @@ def main() -> None:
     p.add_argument(
         "--after", type=int, default=300, help="turn: steps run after the request (a big robot)"
     )
-    p.add_argument("--routes", default="", help="the routes sweep: families, comma-separated")
-    p.add_argument("--boxes", default="8x2x2", help="routes: boxes, comma-separated (8x4x2)")
+    p.add_argument(
+        "--routes", type=_families, default=[], help="the routes sweep: families, comma-separated"
+    )
+    p.add_argument(
+        "--boxes", type=_boxes, default="8x2x2", help="routes: boxes, comma-separated (8x4x2)"
+    )
     p.add_argument("--hold", action="store_true", help="how long a reversal during a turn waits")
     p.add_argument(
         "--unbuilt",
@@ -411,7 +441,7 @@ def main() -> None:
     )
     args = p.parse_args()
     if args.hold:
-        for sides in (tuple(int(v) for v in b.split("x")) for b in args.boxes.split(",")):
+        for sides in args.boxes:
             for drop in (0.0, 0.3):
                 held = []
                 for seed in range(args.first_seed, args.seeds + 1):
@@ -428,15 +458,19 @@ def main() -> None:
         return
     if args.routes:
         counts = {"runs": 0, "failed": 0, "violations": 0, "deadlocks": 0}
-        for family in args.routes.split(","):
-            for sides in (tuple(int(v) for v in b.split("x")) for b in args.boxes.split(",")):
+        for family in args.routes:
+            for sides in args.boxes:
                 for seed in range(args.first_seed, args.seeds + 1):
                     for model in MODELS:
                         for drop in (0.0, 0.3):
                             for turn in ("turn-left", "turn-right"):
-                                r = route_run(
-                                    family, sides, seed, model, drop, turn, unbuilt=args.unbuilt
-                                )
+                                try:
+                                    r = route_run(
+                                        family, sides, seed, model, drop, turn,
+                                        unbuilt=args.unbuilt,
+                                    )  # fmt: skip
+                                except ValueError as e:  # a refusal (ControlError), say
+                                    p.error(f"{family} on box {'x'.join(map(str, sides))}: {e}")
                                 counts["runs"] += 1
                                 counts["violations"] += r["violations"]
                                 counts["deadlocks"] += r["deadlock"]
