@@ -113,7 +113,8 @@ def test_turns_of_up_to_128_tunnels_side_by_side_and_any_number_stacked_are_acce
     """The scenario takes a turn of any robot up to a hundred and twenty-eight tunnels side by
     side, any number stacked (the cubes of side 14, 16 and 20, seven and eight by anything, lines
     of nine and more among them: swept up to the cube of side 16 and lines of twelve), not of 129
-    side by side (the roles count lane ``k``'s prep, ``2 k``, in eight bits)."""
+    side by side (the roles count lane ``k``'s prep, ``2 k``, in eight bits). (Four or more side
+    by side need a robot as long as its lanes: ``test_turns_short.py``.)"""
     turn_at = [{"request": "turn-left", "at": 3}]
     for sides in (
         [8, 10, 2],
@@ -123,9 +124,9 @@ def test_turns_of_up_to_128_tunnels_side_by_side_and_any_number_stacked_are_acce
         [8, 16, 4],
         [8, 16, 8],
         [8, 14, 14],
-        [8, 18, 2],
+        [10, 18, 2],
         [8, 2, 24],
-        [8, 256, 2],
+        [128, 256, 2],
         [8, 2, 300],
     ):
         Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": turn_at})
