@@ -503,8 +503,7 @@ class Scenario(_Table):
         else:
             length = self.world.size
             lanes = levels = self.world.size // 2
-        # (In the order the simulation makes them: by step, then by distance.)
-        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+        order = self._control_in_order()
         done = {"reverse": 0, "turn": 0}
         for c in order:
             why = steering_refusal(lanes, levels, c.request, done["turn"], done["reverse"], length)
@@ -522,6 +521,11 @@ class Scenario(_Table):
             )
         return self
 
+    def _control_in_order(self) -> list[ControlEntry]:
+        """The ``[[control]]`` requests in the order the simulation makes them: by step, then
+        by distance."""
+        return sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+
     def unsteered_leg(self) -> str | None:
         """Why a leg of the route could never be done (``None``: every leg could be).
 
@@ -533,7 +537,7 @@ class Scenario(_Table):
         steered live (``robomotion control``), so its route is not judged in advance."""
         if not self.route or self.run.model == "wallclock":
             return None
-        order = sorted(self.control, key=lambda c: (c.at is None, c.at or 0, c.at_distance or 0))
+        order = self._control_in_order()
         heads = ["+x"]
         for c in order:
             heads.append(_HEADING[c.request][heads[-1]])

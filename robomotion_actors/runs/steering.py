@@ -72,6 +72,7 @@ from ..physics.lattice import unpack
 from ..transport import Faults
 from .builders import box as box_layout
 from .builders import cube
+from .controller import ControlError
 from .sim import Simulation
 
 
@@ -469,7 +470,7 @@ def main() -> None:
                                         family, sides, seed, model, drop, turn,
                                         unbuilt=args.unbuilt,
                                     )  # fmt: skip
-                                except ValueError as e:  # a refusal (ControlError), say
+                                except ControlError as e:  # the controller refuses it
                                     p.error(f"{family} on box {'x'.join(map(str, sides))}: {e}")
                                 counts["runs"] += 1
                                 counts["violations"] += r["violations"]
