@@ -417,7 +417,7 @@ def measure(side: int, steps: int) -> dict[str, int]:
             if ep is not None:
                 largest["asking"] = max(largest["asking"], len(ep._out or ()))
                 largest["answered"] = max(largest["answered"], len(ep._answered or ()))
-            largest["mail"] = max(largest["mail"], len(m.mail or ()) // 2)  # face, envelope
+            largest["mail"] = max(largest["mail"], m.waiting())
 
     sim = Simulation(cube(side), goal=side - 1, seed=1, max_steps=steps, progress=sample)
     sim_box.append(sim)

@@ -333,7 +333,8 @@ def test_the_suite_soak_of_30_runs_has_no_violation_and_no_deadlock(tmp_path: Pa
     assert {r["model"] for r in rows} == {"serial", "synchronous", "asynchronous"}
     steered = [r for r in rows if r["requests"]]  # controller requests among them, all reached
     assert len(steered) >= 8 and all(len(r["requests"].split()) % 2 == 0 for r in steered)
-    assert [r["turn"] for r in rows if r["turn"]][:2] == ["right at 2, then 3", "right at 2, then 8"]
+    turns = [r["turn"] for r in rows if r["turn"]]
+    assert turns[:2] == ["right at 2, then 3", "right at 2, then 8"]
     assert any(float(r["reach"]) < 1 for r in steered)
     assert any(float(r["controller_drop"]) > 0 for r in steered)
     page = (out / "soak.md").read_text()
