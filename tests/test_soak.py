@@ -150,8 +150,7 @@ def test_some_runs_turn_on_an_l_shaped_route() -> None:
             ("+x", c.turn_at), (way, c.leg2)
         ]  # fmt: skip
         assert [(r.request, r.at_distance) for r in s.control] == [(f"turn-{c.turn}", c.turn_at)]
-    with pytest.raises(ValueError, match="at least six slices long"):
-        replace(turning[0], sides=(4, 8, 2))  # four side by side, four slices long
+    assert replace(turning[0], sides=(4, 8, 2)).sides == (4, 8, 2)  # four long: a turn, too
     with pytest.raises(ValueError, match="a box that turns, with no reversal"):
         replace(turning[0], sides=(8, 258, 2))  # 129 side by side: not built
     with pytest.raises(ValueError, match="with no reversal"):

@@ -127,13 +127,13 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
 
 def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
-    box a x 4 x 4 (tests/test_steer_around_turns.py runs them), and of a box a x 4 x 6 too (any
-    robot up to six by six); of a box a x 2 x 14 (seven stacked) a turn and nothing after it but
-    one reversal (one line); the controller likewise, live."""
+    box a x 4 x 4 (tests/test_steer_around_turns.py runs them), and of boxes a x 4 x 6 and
+    a x 2 x 14 too (up to six side by side, any number stacked); of a box a x 14 x 4 (seven side
+    by side) a turn and nothing after it; the controller likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
 
-    for sides in ([8, 4, 4], [8, 4, 6]):
+    for sides in ([8, 4, 4], [8, 4, 6], [8, 2, 14]):
         world = {"world": {"shape": "box", "sides": sides}}
         for requests in (
             ["turn-left", "reverse"],
@@ -143,7 +143,7 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
         ):
             control = [{"request": r, "at": 3 + 10 * i} for i, r in enumerate(requests)]
             Scenario.from_dict({**world, "control": control})
-    taller = {"world": {"shape": "box", "sides": [8, 2, 14]}}
+    taller = {"world": {"shape": "box", "sides": [8, 14, 4]}}
     Scenario.from_dict({**taller, "control": [{"request": "turn-left", "at": 3}]})
     with pytest.raises(ValueError, match="the larger ones turn once, with no other request"):
         Scenario.from_dict(
@@ -161,6 +161,9 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
         ctl.request(kind)
     assert [r["request"] for r in ctl.records()] == kinds
     tall = Simulation(box(8, 2, 14), seed=1, goal=None, max_steps=10).controller
+    for kind in kinds:
+        tall.request(kind)
+    tall = Simulation(box(8, 14, 4), seed=1, goal=None, max_steps=10).controller
     tall.request("turn-left")
     with pytest.raises(ControlError, match="the larger ones turn once, with no other request"):
         tall.request("turn-right")

@@ -283,17 +283,21 @@ def test_what_turns_cannot_do_yet_is_refused_in_one_line(data, message):
 
 @pytest.mark.parametrize(
     ("sides", "words"),
-    [((4, 10, 4), "six"), ((6, 16, 2), "eight"), ((4, 8, 2), "six"), ((8, 10, 4), None),
-     ((6, 8, 2), None), ((6, 10, 4), None), ((4, 6, 4), None), ((4, 2, 16), None)],
-    ids=["4x10x4", "6x16x2", "4x8x2", "8x10x4", "6x8x2", "6x10x4", "4x6x4", "4x2x16"],
+    [((4, 16, 2), None), ((4, 32, 2), None), ((6, 24, 2), None), ((8, 24, 2), None),
+     ((4, 8, 2), None), ((6, 16, 2), None), ((4, 2, 16), None), ((4, 6, 4), None),
+     ((4, 8, 4), None), ((4, 8, 8), None), ((8, 16, 4), None), ((4, 10, 4), "six"),
+     ((4, 16, 4), "eight"), ((4, 24, 4), "12"), ((6, 24, 4), "12")],
+    ids=["4x16x2", "4x32x2", "6x24x2", "8x24x2", "4x8x2", "6x16x2", "4x2x16", "4x6x4", "4x8x4",
+         "4x8x8", "8x16x4", "4x10x4", "4x16x4", "4x24x4", "6x24x4"],
 )  # fmt: skip
-def test_four_or_more_tunnels_side_by_side_turn_only_in_a_robot_long_enough(sides, words):
-    """A right turn of five by two tunnels four slices long (box 4 x 10 x 4) stopped, as did
-    four by four four long and eight side by side four or six long (the inner lanes' backs past
-    the slices where the prep across asks them; docs/turns.md).  So the scenario, and the live
-    controller (which knows the slices of its robot from the start layout), refuse a turn of
-    four or more tunnels side by side in a robot shorter than six slices or than its tunnels
-    side by side, in one line; fewer side by side (stacked, too) turn at any length."""
+def test_a_robot_two_or_more_high_turns_only_if_as_long_as_its_tunnels_side_by_side(sides, words):
+    """A right turn of twelve by two tunnels four and six slices long (boxes 4 x 24 x 4,
+    6 x 24 x 4) stopped (docs/turns.md, "Swept again: stacked tunnels around a turn, and short
+    robots"); lines of up to sixteen side by side four and six long, and four by two and four
+    by four four long, ran clean.  So the scenario, and the live controller (which knows the
+    slices of its robot from the start layout), refuse a turn of a robot two or more high
+    shorter than its tunnels side by side (rounded up to even), in one line; a line turns at
+    any length, and so does any robot up to four side by side."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -314,7 +318,38 @@ def test_four_or_more_tunnels_side_by_side_turn_only_in_a_robot_long_enough(side
             controller.request("turn-right")
     else:
         controller.request("turn-right")
+    controller = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
     controller.request("reverse")  # a reversal: any length
+
+
+def test_a_request_around_a_turn_needs_a_robot_as_long_as_its_tunnels_side_by_side():
+    """A second turn of six side by side four slices long (boxes 4 x 12 x 2, 4 x 12 x 4) stopped,
+    the lanes' ends more than a section apart; four by two four long (box 4 x 8 x 4) took every
+    request around its turn.  So a line shorter than its tunnels side by side turns, but no
+    request around that turn (a reversal after it, a second turn) is taken, nor a turn after a
+    reversal; in one line, by the scenario and the live controller."""
+    from robomotion_actors.runs.controller import ControlError
+    from robomotion_actors.runs.sim import Simulation
+
+    def scenario(sides, requests):
+        control = [{"request": r, "at": 3 + 30 * i} for i, r in enumerate(requests)]
+        return Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": control})
+
+    for requests in (["turn-left", "reverse"], ["turn-right", "turn-left"]):
+        scenario([4, 8, 4], requests)
+        scenario([6, 12, 2], requests)
+        scenario([4, 12, 2], requests[:1])
+        with pytest.raises(ScenarioError) as info:
+            scenario([4, 12, 2], requests)
+        message = str(info.value)
+        assert "a request around a turn" in message and "at least six slices long" in message
+        assert "\n" not in message
+    with pytest.raises(ScenarioError, match="at least six slices long"):
+        scenario([4, 12, 2], ["reverse", "turn-left"])
+    controller = Simulation(box(4, 12, 2), seed=1, goal=None, max_steps=10).controller
+    controller.request("turn-left")
+    with pytest.raises(ControlError, match="a request around a turn .* at least six slices long"):
+        controller.request("reverse")
 
 
 def test_the_controller_numbers_turns_apart_from_reversals_and_waits_for_their_own_ack():

@@ -73,8 +73,9 @@ def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reve
     """The scenario takes any request around a turn (a reversal, two, a second turn, a turn
     after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four, of the cubes
     of side 10 and 12, of six by two and of a line of six (tests/test_steer_around_turns.py runs
-    some); of a line of seven or eight, one reversal after its turn; of a line of nine or more
-    and of the cube of side 14, a turn alone."""
+    some), and of up to six side by side any number stacked (seven, eight, twelve and twenty
+    stacked, six by seven); of a line of seven or eight side by side, one reversal after its
+    turn; of a line of nine or more side by side and of the cube of side 14, a turn alone."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     around = (
         [turn, reverse],
@@ -91,12 +92,17 @@ def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reve
         {"shape": "box", "sides": [8, 12, 4]},
         {"shape": "box", "sides": [8, 12, 2]},
         {"shape": "box", "sides": [8, 2, 12]},
+        {"shape": "box", "sides": [8, 2, 14]},
+        {"shape": "box", "sides": [8, 2, 16]},
+        {"shape": "box", "sides": [8, 4, 24]},
+        {"shape": "box", "sides": [8, 12, 14]},
+        {"shape": "box", "sides": [4, 2, 40]},
     ):
         for control in around:
             Scenario.from_dict({"world": world, "control": control})
-    # A line of seven or eight: one reversal after its turn, nothing else around it (eight side
-    # by side, turned right, reversed and turned left, stopped: docs/turns.md).
-    for sides in ([8, 16, 2], [8, 2, 16], [8, 14, 2]):
+    # A line of seven or eight side by side: one reversal after its turn, nothing else around
+    # it (eight side by side, turned right, reversed and turned left, stopped: docs/turns.md).
+    for sides in ([8, 16, 2], [8, 14, 2]):
         world = {"shape": "box", "sides": sides}
         Scenario.from_dict({"world": world, "control": around[0]})
         for control in around[1:]:
@@ -113,8 +119,8 @@ def test_turns_of_up_to_128_tunnels_side_by_side_and_any_number_stacked_are_acce
     """The scenario takes a turn of any robot up to a hundred and twenty-eight tunnels side by
     side, any number stacked (the cubes of side 14, 16 and 20, seven and eight by anything, lines
     of nine and more among them: swept up to the cube of side 16 and lines of twelve), not of 129
-    side by side (the roles count lane ``k``'s prep, ``2 k``, in eight bits). (Four or more side
-    by side need a robot as long as its lanes: ``test_turns_short.py``.)"""
+    side by side (the roles count lane ``k``'s prep, ``2 k``, in eight bits). (Two or more high,
+    in a robot at least as long as its lanes: ``test_turns.py``.)"""
     turn_at = [{"request": "turn-left", "at": 3}]
     for sides in (
         [8, 10, 2],

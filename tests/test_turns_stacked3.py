@@ -78,11 +78,12 @@ def test_three_stacked_tunnels_turn_at_one_slice_and_travel_on_stacked(
         assert max(ends) - min(ends) <= 2, ys
 
 
-def test_stacked_tunnels_may_turn_and_take_any_request_around_it_up_to_five():
-    """The scenario takes a turn of a box a x 2 x 6 up to a x 2 x 10, and any request around it
-    (a reversal after it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py,
-    the sweeps of docs/turns.md); of a x 2 x 16 a turn and one reversal after it; of a x 4 x 12
-    (six stacked two wide) a turn; of a x 2 x 14 (seven stacked) no second turn."""
+def test_stacked_tunnels_may_turn_and_take_any_request_around_it_any_number_stacked():
+    """The scenario takes a turn of a box a x 2 x 6 and up, and any request around it (a
+    reversal after it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py,
+    the sweeps of docs/turns.md), any number stacked (a x 2 x 14, a x 2 x 16, a x 4 x 12 and
+    a x 2 x 40 among them: swept up to twelve stacked); of a x 14 x 2 (seven side by side in a
+    line) a turn and one reversal after it, no second turn."""
     for sides, control in (
         ([8, 2, 6], [("turn-left", 3)]),
         ([8, 2, 6], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]),
@@ -91,7 +92,11 @@ def test_stacked_tunnels_may_turn_and_take_any_request_around_it_up_to_five():
         ([8, 2, 8], [("turn-left", 3), ("turn-left", 90)]),
         ([8, 2, 10], [("reverse", 3), ("turn-right", 90), ("reverse", 120)]),
         ([8, 2, 16], [("turn-right", 3), ("reverse", 90)]),
-        ([8, 4, 12], [("turn-left", 3)]),
+        ([8, 2, 16], [("turn-left", 3), ("turn-left", 90)]),
+        ([8, 2, 14], [("turn-left", 3), ("reverse", 90), ("turn-right", 120)]),
+        ([8, 4, 12], [("turn-left", 3), ("turn-right", 90)]),
+        ([4, 2, 40], [("reverse", 3), ("turn-left", 90), ("reverse", 120)]),
+        ([8, 14, 2], [("turn-right", 3), ("reverse", 90)]),
     ):
         Scenario.from_dict(
             {
@@ -102,16 +107,7 @@ def test_stacked_tunnels_may_turn_and_take_any_request_around_it_up_to_five():
     with pytest.raises(ValueError, match="a line of up to eight reverses once after its turn"):
         Scenario.from_dict(
             {
-                "world": {"shape": "box", "sides": [8, 2, 16]},
-                "control": [
-                    {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
-                ],
-            }
-        )
-    with pytest.raises(ValueError, match="the larger ones turn once"):
-        Scenario.from_dict(
-            {
-                "world": {"shape": "box", "sides": [8, 2, 14]},
+                "world": {"shape": "box", "sides": [8, 14, 2]},
                 "control": [
                     {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
                 ],

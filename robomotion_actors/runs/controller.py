@@ -77,7 +77,7 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 LINE_TUNNELS = 8  # a line (one tunnel high or wide) of up to this many reverses once after its turn
 TURN_LANES = 128  # a turn: at most this many side by side (lane k's prep counts 2 k in 8 bits)
-STEERED_TUNNELS = 6  # around a turn: at most this many each way (the cube of side 12)
+STEERED_TUNNELS = 6  # around a turn: at most this many side by side (any number stacked)
 
 
 def turn_built(lanes: int, levels: int) -> bool:
@@ -92,23 +92,36 @@ def turn_built(lanes: int, levels: int) -> bool:
 
 def steered_built(lanes: int, levels: int) -> bool:
     """Are requests around a turn built (any request after it, a turn after a reversal)?  Up
-    to six tunnels side by side and six stacked, the cubes of side 10 and 12 among them: what
-    the sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
-    "Requests around the turn of six by two: the preps")."""
-    return lanes <= STEERED_TUNNELS and levels <= STEERED_TUNNELS
+    to six tunnels side by side, any number stacked, the cubes of side 10 and 12 among them:
+    what the sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
+    "Requests around the turn of six by two: the preps", "Swept again: stacked tunnels around a
+    turn, and short robots": up to twelve stacked).  Nothing that depends on the levels is
+    left: the levels agree one by one, top-down, with no count (J_LEVEL, as for a turn alone);
+    a reversal goes along each tunnel and front assembly and disassembly ask only the tunnel
+    below or above; only the time grows (a round trip a level)."""
+    return lanes <= STEERED_TUNNELS and levels >= 1
 
 
-TURN_LANES_LONG = 4  # this many tunnels side by side or more turn only in a robot of ...
-SHORT_LENGTH = 6  # ... at least this many slices, and at least as many as its tunnels side by
-# side (docs/turns.md, "Four or more side by side in a short robot": shorter ones stopped)
-TURN_LENGTH = 8  # the length the sweeps of five or more side by side ran (the soak draws its
-# turning runs of four or more side by side at least this long)
+TURN_LANES_LONG = 4  # the soak draws its turning runs of this many tunnels side by side or more
+TURN_LENGTH = 8  # ... at least this many slices long (the length the first sweeps of five or more
+# side by side ran)
 
 
-def turn_length(lanes: int) -> int:
-    """The fewest slices a robot of ``lanes`` tunnels side by side turns in (0: any; a box's
-    sides are even)."""
-    return max(lanes + lanes % 2, SHORT_LENGTH) if lanes >= TURN_LANES_LONG else 0
+def turn_length(lanes: int, levels: int, around: bool = False) -> int:
+    """The fewest slices a robot of ``lanes`` tunnels side by side and ``levels`` stacked turns
+    in (``around``: and takes a request around a turn, after it or a turn after a reversal; 0:
+    any length; a box's sides are even, the shortest 4).  A line (one tunnel high), a turn
+    alone: any length (lines of up to sixteen side by side four and six slices long swept
+    clean).  Otherwise at least as long as its tunnels side by side: a right turn of box
+    4 x 24 x 4 stopped (twelve by two, four slices long: the prep across never ended, two lanes
+    of the bottom level never answered across), and of 6 x 24 x 4; a second turn of 4 x 12 x 2
+    and 4 x 12 x 4 (six side by side, four long: the lanes' ends more than a section apart, as
+    for eight side by side at length 8).  Box 4 x 8 x 4 (four by two, four long) ran clean, a
+    turn and every request around it (docs/turns.md, "Swept again: stacked tunnels around a
+    turn, and short robots")."""
+    if levels == 1 and not around:
+        return 0
+    return lanes + lanes % 2
 
 
 def steering_refusal(
@@ -118,17 +131,19 @@ def steering_refusal(
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
     roles are built for: a reversal of any robot; a turn of a robot of any number of tunnels
     stacked and up to a hundred and twenty-eight side by side (:func:`turn_built`); any request
-    after a turn, and a turn after a reversal, up to six by six (the cube of side 12;
-    :func:`steered_built`); a line of seven or eight, one reversal after its turn.  Beyond, a
-    robot turns once, with no other request: seven by two and more and lines of nine or more
-    were not swept around a turn, and eight side by side, turned right, reversed and turned
-    left, stopped (the lanes' ends more than a section apart: docs/turns.md).  The scenario's
+    after a turn, and a turn after a reversal, up to six side by side and any number stacked
+    (the cube of side 12 among them; :func:`steered_built`); a line of seven or eight side by
+    side, one reversal after its turn.  Beyond, a robot turns once, with no other request:
+    seven by two and more and lines of nine or more side by side were not swept around a turn,
+    and eight side by side, turned right, reversed and turned left, stopped (the lanes' ends
+    more than a section apart: docs/turns.md).  The scenario's
     check and the
-    live controller's are both this one.  ``length``: the robot's slices (0: not known); four or
-    more tunnels side by side turn only in a robot at least six slices long and at least as long
-    as its tunnels side by side (:func:`turn_length`: a right turn of a shorter one stopped, its
-    inner lanes' backs past the slices where the prep across asks them: boxes 4 x 8 x 8,
-    4 x 10 x 4, 4 x 16 x 2, 6 x 16 x 2; swept clean: lengths 6 to 12)."""
+    live controller's are both this one.  ``length``: the robot's slices (0: not known); a line
+    (one tunnel high) turns at any length, a robot two or more high, and any robot around its
+    turn, only in one at least as long as its tunnels side by side (:func:`turn_length`: boxes
+    4 x 24 x 4, 6 x 24 x 4 stopped at a turn, 4 x 12 x 2 and 4 x 12 x 4 at a second turn; the
+    old rule's six slices at least, for four or more side by side, is gone: box 4 x 8 x 4 ran
+    clean)."""
     if kind == REVERSE and not turns:
         return None
     if kind != REVERSE and not turn_built(lanes, levels):
@@ -136,10 +151,13 @@ def steering_refusal(
             f"turns are built for a robot of up to {_word(TURN_LANES)} tunnels side by side, "
             "only (the roles count lane k's prep, 2 k, in eight bits)"
         )
-    if kind != REVERSE and 0 < length < turn_length(lanes):
+    around = bool(turns or reversals)
+    if 0 < length < turn_length(lanes, levels, around):
+        what = "a request around a turn" if around else "a turn"
         return (
-            f"a turn of {_word(lanes)} tunnels side by side is built for a robot at least "
-            f"{_word(turn_length(lanes))} slices long, only (this one: {length})"
+            f"{what} of {_word(lanes)} tunnels side by side, {_word(levels)} high, is built for "
+            f"a robot at least {_word(turn_length(lanes, levels, around))} slices long, only "
+            f"(this one: {length})"
         )
     if not (turns or reversals) or steered_built(lanes, levels):
         return None
@@ -149,8 +167,8 @@ def steering_refusal(
             return None  # a line of up to eight: one reversal after its turn
     return (
         ("a request after a turn" if turns else "a turn after a reversal")
-        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels wide and "
-        f"{_word(STEERED_TUNNELS)} high, only, and a line of up to {_word(LINE_TUNNELS)} "
+        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels side by side "
+        f"(any number stacked), only, and a line of up to {_word(LINE_TUNNELS)} "
         "reverses once after its turn (the larger ones turn once, with no other request)"
     )
 

@@ -70,8 +70,8 @@ REVERSAL_COST = 100  # steps a reversal may take to turn the robot round
 TURN_SHARE = 0.15  # of the runs turn
 # Cross-sections (width, height) of the turning runs: one tunnel; two or three stacked; two side
 # by side; two by two; and the larger turns (three or four side by side or stacked, grids up to
-# four by four: the cube of side 8's).  Four or more side by side turn only in a robot at least
-# TURN_LENGTH slices long (runs/controller.py): such a run's length is at least that.
+# four by four: the cube of side 8's).  A run of four or more side by side is drawn at least
+# TURN_LENGTH slices long (runs/controller.py; the table's draws: a shorter robot turns too).
 TURN_SECTIONS = (
     (2, 2), (2, 4), (2, 6), (4, 2), (4, 4),
     (6, 2), (2, 8), (6, 4), (4, 6), (6, 6), (8, 2), (8, 4), (8, 8),
