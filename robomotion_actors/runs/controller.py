@@ -97,8 +97,8 @@ def steered_built(lanes: int, levels: int) -> bool:
     "Requests around the turn of six by two: the preps", "Swept again: stacked tunnels around a
     turn, and short robots": up to twelve stacked).  Nothing that depends on the levels is
     left: the levels agree one by one, top-down, with no count (J_LEVEL, as for a turn alone);
-    a reversal goes along each tunnel and front assembly and disassembly ask only the tunnel
-    below or above; only the time grows (a round trip a level)."""
+    a reversal goes along each tunnel, front assembly asks only below and left, disassembly
+    above and right; only the time grows (the prep takes a round trip a level)."""
     return lanes <= STEERED_TUNNELS and levels >= 1
 
 
