@@ -447,8 +447,10 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
     tunnels (tests/test_steer_around_turns.py), and any robot up to six by six, four stacked and
-    six side by side among them; a line of seven reverses once after its turn and is refused any
-    other request around it, and ten stacked are refused a turn, in one line."""
+    six side by side among them, and any number side by side (seven, eight and nine among them:
+    tests/test_steer_around_wide_turns.py); a line of seven stacked reverses once after its turn
+    and is refused any other request around it, and ten stacked are refused a turn, in one
+    line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -486,13 +488,22 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     six = Simulation(box(8, 12, 4), seed=1, goal=None, max_steps=10).controller
     for kind in ("turn-left", "reverse", "turn-left", "reverse", "turn-right"):
         six.request(kind)  # six by two: any request around its turn
-    seven = Simulation(box(8, 14, 2), seed=1, goal=None, max_steps=10).controller
+    # seven or more side by side: any request around the turn too (the prep across handed on:
+    # tests/test_steer_around_wide_turns.py)
+    for sides in ((8, 14, 2), (8, 14, 4), (8, 16, 2), (10, 18, 2)):
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("turn-left", "reverse", "turn-left", "reverse", "turn-right"):
+            ctl.request(kind)
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("reverse", "turn-right"):
+            ctl.request(kind)
+    seven = Simulation(box(8, 2, 14), seed=1, goal=None, max_steps=10).controller
     seven.request("turn-left")
-    seven.request("reverse")  # a line of seven: one reversal after its turn
+    seven.request("reverse")  # a line of seven stacked: one reversal after its turn
     for kind in ("reverse", "turn-left"):
         with pytest.raises(ControlError, match="a request after a turn is built"):
             seven.request(kind)
-    seven = Simulation(box(8, 14, 2), seed=1, goal=None, max_steps=10).controller
+    seven = Simulation(box(8, 2, 14), seed=1, goal=None, max_steps=10).controller
     seven.request("reverse")
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
         seven.request("turn-left")

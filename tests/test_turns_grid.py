@@ -72,9 +72,10 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
 def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reverse_once():
     """The scenario takes any request around a turn (a reversal, two, a second turn, a turn
     after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four, of the cubes
-    of side 10 and 12, of six by two and of a line of six (tests/test_steer_around_turns.py runs
-    some); of a line of seven or eight, one reversal after its turn; of a line of nine or more
-    and of the cube of side 14, a turn alone."""
+    of side 10 and 12, of six by two, of a line of six and of any number side by side (seven,
+    eight and nine in a line, seven and eight by two; tests/test_steer_around_turns.py and
+    test_steer_around_wide_turns.py run some); of a line of seven or eight stacked, one reversal
+    after its turn; of the cube of side 14 (seven stacked), a turn alone."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     around = (
         [turn, reverse],
@@ -91,19 +92,21 @@ def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reve
         {"shape": "box", "sides": [8, 12, 4]},
         {"shape": "box", "sides": [8, 12, 2]},
         {"shape": "box", "sides": [8, 2, 12]},
+        {"shape": "box", "sides": [8, 14, 2]},
+        {"shape": "box", "sides": [8, 16, 4]},
+        {"shape": "box", "sides": [10, 18, 2]},
     ):
         for control in around:
             Scenario.from_dict({"world": world, "control": control})
-    # A line of seven or eight: one reversal after its turn, nothing else around it (eight side
-    # by side, turned right, reversed and turned left, stopped: docs/turns.md).
-    for sides in ([8, 16, 2], [8, 2, 16], [8, 14, 2]):
+    # A line of seven or eight stacked: one reversal after its turn, nothing else around it.
+    for sides in ([8, 2, 16], [8, 2, 14]):
         world = {"shape": "box", "sides": sides}
         Scenario.from_dict({"world": world, "control": around[0]})
         for control in around[1:]:
             with pytest.raises(ValueError, match="reverses once after its turn"):
                 Scenario.from_dict({"world": world, "control": control})
-    # A line of nine or more, and seven or more by anything: a turn, with no request around it.
-    for world in ({"shape": "box", "sides": [10, 18, 2]}, {"size": 14}):
+    # Seven or more stacked by anything: a turn, with no request around it.
+    for world in ({"shape": "box", "sides": [8, 4, 14]}, {"size": 14}):
         Scenario.from_dict({"world": world, "control": [turn]})
         with pytest.raises(ValueError, match="reverses once after its turn"):
             Scenario.from_dict({"world": world, "control": around[0]})

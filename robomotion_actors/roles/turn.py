@@ -124,13 +124,20 @@ robot); and an L-main that has passed on a prep with a larger count (a later sli
 a smaller one no (:func:`grid_prep`; docs/turns.md, "Four or more side by side in a short
 robot", "Requests around the turn of six by two: the preps").
 
+After a turn the lanes' ends lie rows apart (lane ``k``'s section begins about ``2 k`` rows
+behind the outer one's), and with seven or more a lane may begin past the slice where the next
+turn's prep asks it across.  An L-main with L-mains ahead of it that finds nobody of the lane
+inside it at its slice (its side touches nobody or a free module, or the L-child-2 between them
+answers ``(NOBODY,)``) hands the question across on ahead with its question along (a sixth
+element): the L-main ahead asks across at its slice, one slice less on, and its answer is for
+both (:func:`grid_prep`; docs/turns.md, "Seven or more side by side: the prep across handed
+on").
+
 Not built yet (see docs/turns.md): a turn of more than a hundred and twenty-eight side by
 side (the counts' eight bits), refused by the scenario; any request around a turn (after it, or
-a turn after a reversal) of seven by anything two or more, of a line of nine or more, and of a
-line of seven or eight but one reversal after the turn (eight side by side, turned right,
-reversed, turned left: the lanes' ends more than a section apart, no slice for the prep
-across); a turn of four or more side by side in a robot shorter than six slices or than its
-tunnels side by side.
+a turn after a reversal) of seven or more stacked but one reversal after the turn of a line of
+seven or eight; a turn of four or more side by side in a robot shorter than six slices or than
+its tunnels side by side.
 """
 
 from __future__ import annotations
@@ -1351,6 +1358,12 @@ def side_relay(c, ctx, face: int, body: tuple):
     state = c.relaying >> shift & 3
     if state >= 2:
         return (1 if state == 2 else 0,)
+    if grid and face == to_main and c.status != o.ALT_FRONT and c.status != o.TRUE_FRONT:
+        # (Behind its tunnel's front: its L-main hands the prep across on ahead if the tunnel
+        # outward has no L-group at this slice, as after a turn of seven or more side by side.)
+        if not ctx.touching(onward) or c.relaying & _GP_NOBODY:
+            c.relaying &= ~_GP_NOBODY
+            return (NOBODY,)
     if not ctx.touching(onward):
         return None  # nobody there yet
     if state == 0 or not ctx.asking(onward, o.JUNCTION):
@@ -1369,6 +1382,8 @@ def side_relay_reply(c, ctx, face: int, body: tuple) -> None:
         return
     if len(body) != 1:  # not (yet) an L-group there: ask again
         c.relaying &= ~(3 << shift)
+        if shift == _GP_OUT:
+            c.relaying |= _GP_NOBODY
         return
     c.relaying = c.relaying & ~(3 << shift) | (2 if body[0] == 1 else 3) << shift
 
@@ -1645,11 +1660,17 @@ J_GPREP = 19  # (J_GPREP, k, count, turn, rev): a prep across, from a tunnel tol
 # along that one, L-main to L-main: could it turn ``k`` slices on?  (1,): yes, and it holds (its
 # tentative count, handed on in INIT-LMAIN, keeps its alt-frontend one slice before the turning
 # slice); (0,): no.  Nothing is committed by it; a tunnel with another inside it asks that one
-# (``k + 2``) before it answers.
+# (``k + 2``) before it answers.  With a sixth element (1), from behind: the L-main behind had
+# nobody of the tunnel inside it at its slice, so this one asks that tunnel across too.
 _GPA = 31  # L-main flags, 2 bits: its J_GPREP passed on along its tunnel (1 asked, 2 yes, 3 no)
 _GPL = 36  # L-main flags, 2 bits: its J_GPREP across to the tunnel inside it (1, 2, 3)
 _GPL_FACE = 1 << 38  # L-main flags: that one asked on ``side`` (else on ``-side``)
 _LUP = 39  # L-main flags, 2 bits: a middle level's J_LPREP passed on to the level above
+_GPL_ON = 1 << 33  # L-main flags: its J_GPREP across handed on ahead (nobody of the tunnel inside
+# it at its slice): asked along with a sixth element, the L-main ahead asks across at its slice
+_GPL_NOBODY = 1 << 34  # L-main flags: the last answer across was nobody's (no L-group there)
+_GP_NOBODY = 1 << 48  # L-child-2 ``relaying``: a relayed J_GPREP found no L-group outward
+NOBODY = -1  # the answer (NOBODY,) of an L-child-2 to a J_GPREP: no L-group of that tunnel here
 _GP_OUT, _GP_IN = 44, 46  # L-child-2 ``relaying`` bits: a relayed J_GPREP, each way
 # Counts of lane ``k`` (``2 k`` slices on) in fields of 8 bits, above every other flag (bits 28
 # to 30 and 33 to 35 free): up to 128 tunnels side by side.  INIT-LMAIN sends the tentative
@@ -1686,11 +1707,13 @@ def with_gtent(flags: int, g: int) -> int:
     return flags | g << _GTENT if 1 <= g <= _GK_BITS else flags
 
 
-def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4):
+def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4, hand_on: bool = False):
     """Before a tunnel told or asked at its slice (J_SIDE with countdown 2, or a J_GPREP with
     ``k - 2``) answers, the tunnel inside it, if any, is asked at the same slice whether it can
     turn ``k`` slices on (J_GPREP), so that a no anywhere is a no before anyone is committed.
-    True: nobody inside, or it said yes; None: waiting; (0,): it said no."""
+    True: nobody inside, or it said yes; None: waiting; (0,): it said no; with ``hand_on``,
+    False: waiting, and that tunnel has no L-group at this slice (nobody there, a free module,
+    or the L-child-2 between them found none: :func:`grid_prep` hands the question on)."""
     inner = o.HAS_LEFT if toward(m, turn) == o.HAS_RIGHT else o.HAS_RIGHT
     if not m.flags & inner:
         return True
@@ -1700,6 +1723,8 @@ def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4):
     if state == 3:
         return (0,)
     face = m.side if inner == o.HAS_RIGHT else OPPOSITE[m.side]
+    nobody = not ctx.touching(face) or m.flags & _GPL_NOBODY
+    m.flags &= ~_GPL_NOBODY
     if state == 0 or not ctx.asking(face, o.JUNCTION):
         if k + 1 > _GK_BITS:
             return (0,)  # (more lanes than the tentative count's bits hold)
@@ -1707,7 +1732,7 @@ def prep_across(m: LMain, ctx, count: int, turn: int, k: int = 4):
         _set_bits(m, _GPL, 1)
         m.flags = m.flags | _GPL_FACE if face == m.side else m.flags & ~_GPL_FACE
     ctx.stay_awake()
-    return None
+    return False if hand_on and nobody else None
 
 
 def grid_prep(m: LMain, ctx, face: int, body: tuple):
@@ -1715,8 +1740,10 @@ def grid_prep(m: LMain, ctx, face: int, body: tuple):
     (:func:`prep_across`); then, as a J_SIDE prep, along its own tunnel to its front: yes if the
     front can still turn ``k`` slices on from here (an alt-frontend at most one slice before the
     turning slice that has not asked to take the front, or a true-frontend two or more before),
-    which then holds there (its tentative count); nothing else changes."""
-    _, k, count, turn, rev = body
+    which then holds there (its tentative count); nothing else changes.  With nobody of the
+    tunnel inside it at its slice and L-mains ahead, the question across goes on ahead with the
+    one along (a sixth element: the L-main ahead, asked so from behind, asks across too)."""
+    _, k, count, turn, rev = body[:5]
     if rev != m.rev or count != m.turn + 1:
         return (0,)
     if _side_state(m, _GPA) == 1 and (m.flags >> _GPA_KEY & _GK_BITS) > k + 1:
@@ -1725,9 +1752,13 @@ def grid_prep(m: LMain, ctx, face: int, body: tuple):
         # L-mains ahead, and neither was answered (box 8 x 12 x 4, S, synchronous, drop 0.3,
         # seed 2, right).
         return (0,)
+    same = (m.flags >> _GPA_KEY & _GK_BITS) == k + 1  # its prep along is this one's
     across = True
-    if face != OPPOSITE[m.fwd] and face != m.fwd:
-        across = prep_across(m, ctx, count, turn, k + 2)
+    if face != OPPOSITE[m.fwd] and face != m.fwd or len(body) == 6:
+        # From the side, or handed on from behind (the L-main behind had nobody of the tunnel
+        # inside it at its slice): across first.
+        if not (same and m.flags & _GPL_ON):
+            across = prep_across(m, ctx, count, turn, k + 2, True)
     status = m.status
     # (A backend passes it on too: the tunnel's front is ahead of it.  In a short robot an
     # inner lane's back can be at the asking slice: said no, the decider passed slice after
@@ -1735,20 +1766,36 @@ def grid_prep(m: LMain, ctx, face: int, body: tuple):
     ahead = status == o.MIDDLE or status == o.BACKEND or status == o.BACKEND_CLEAR
     ahead = ahead or (status == o.TRUE_FRONT and m.phase == 1)  # F_ASKED
     if across is not True and not (ahead and k >= 1):
-        return across  # a front: only once the tunnel inside it has said yes
+        return None if across is False else across  # a front: once the tunnel inside says yes
     if status == o.TRUE_FRONT and ctx.asking(m.fwd, o.INIT_LMAIN):
         return None  # the L-main ahead is being made: asked once it is
     if ahead and k >= 1:
         # Along its tunnel and across at once (one after the other, the preps of six side by
         # side took over 200 steps with nothing moving: box 8 x 12 x 4, a second turn), and
         # answered once both have: yes on two yeses, else no.
-        state = _side_state(m, _GPA) if (m.flags >> _GPA_KEY & _GK_BITS) == k + 1 else 0
+        state = _side_state(m, _GPA) if same else 0
+        if not same:
+            m.flags &= ~_GPL_ON
+        if across is False and state != 3:
+            # Nobody of the tunnel inside it at this slice: after a turn the lanes' ends lie
+            # rows apart (lane k's section begins about 2 k rows behind the outer one's), and
+            # with seven or more lanes the one inside may begin past this slice, where it never
+            # comes (box 8 x 14 x 2, an S: the second turn never acknowledged).  The question
+            # across is handed on ahead with the one along: the L-main ahead asks across at its
+            # slice (``k - 1`` on from there), and its answer is for both.
+            ctx.cancel(m.side if m.flags & _GPL_FACE else OPPOSITE[m.side], o.JUNCTION)
+            _set_bits(m, _GPL, 0)
+            m.flags |= _GPL_ON
+            state = 0
+        if m.flags & _GPL_ON:
+            across = True
         if state == 0 or (state == 1 and not ctx.asking(m.fwd, o.JUNCTION)):
-            ctx.ask(m.fwd, o.JUNCTION, (J_GPREP, k - 1, count, turn, rev))
+            on = (1,) if m.flags & _GPL_ON else ()
+            ctx.ask(m.fwd, o.JUNCTION, (J_GPREP, k - 1, count, turn, rev) + on)
             _set_bits(m, _GPA, 1)
             m.flags = m.flags & ~(_GK_BITS << _GPA_KEY) | (k + 1) << _GPA_KEY
             return None
-        if state == 3 and across is None:
+        if state == 3 and (across is None or across is False):
             # No ahead: no, whatever the lane inside it says (it may have no L-group at this
             # slice: the ends of six lanes after a turn lie rows apart, and the question
             # across went unanswered, asynchronous, drop 0.3, seed 2, box 8 x 12 x 4, S).
@@ -1783,8 +1830,10 @@ def grid_reply(m: LMain, ctx, face: int, body: tuple) -> bool:
         shift = _GPL
     else:
         return False
-    if len(body) != 1:
+    if len(body) != 1 or body[0] == NOBODY:
         _set_bits(m, shift, 0)  # nobody of an L-group there yet: asked again
+        if shift == _GPL:
+            m.flags |= _GPL_NOBODY  # (:func:`prep_across` tells :func:`grid_prep`)
     else:
         _set_bits(m, shift, 2 if body[0] == 1 else 3)
     ctx.stay_awake()

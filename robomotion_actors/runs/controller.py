@@ -77,7 +77,7 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 LINE_TUNNELS = 8  # a line (one tunnel high or wide) of up to this many reverses once after its turn
 TURN_LANES = 128  # a turn: at most this many side by side (lane k's prep counts 2 k in 8 bits)
-STEERED_TUNNELS = 6  # around a turn: at most this many each way (the cube of side 12)
+STEERED_TUNNELS = 6  # around a turn: at most this many stacked (the cube of side 12)
 
 
 def turn_built(lanes: int, levels: int) -> bool:
@@ -91,11 +91,16 @@ def turn_built(lanes: int, levels: int) -> bool:
 
 
 def steered_built(lanes: int, levels: int) -> bool:
-    """Are requests around a turn built (any request after it, a turn after a reversal)?  Up
-    to six tunnels side by side and six stacked, the cubes of side 10 and 12 among them: what
-    the sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
-    "Requests around the turn of six by two: the preps")."""
-    return lanes <= STEERED_TUNNELS and levels <= STEERED_TUNNELS
+    """Are requests around a turn built (any request after it, a turn after a reversal)?  For
+    any number of tunnels side by side that turns (:func:`turn_built`: up to a hundred and
+    twenty-eight), and up to six stacked, the cubes of side 10 and 12 among them: what the
+    sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
+    "Requests around the turn of six by two: the preps").  Side by side nothing depends on
+    the number of lanes any more: a prep across that finds nobody of the lane inside at its
+    slice (after a turn the lanes' ends lie rows apart) is handed on along the lane to where
+    that one begins ("Seven or more side by side: the prep across handed on"; swept up to twelve
+    side by side, one and two high)."""
+    return levels <= STEERED_TUNNELS
 
 
 TURN_LANES_LONG = 4  # this many tunnels side by side or more turn only in a robot of ...
@@ -118,11 +123,9 @@ def steering_refusal(
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
     roles are built for: a reversal of any robot; a turn of a robot of any number of tunnels
     stacked and up to a hundred and twenty-eight side by side (:func:`turn_built`); any request
-    after a turn, and a turn after a reversal, up to six by six (the cube of side 12;
-    :func:`steered_built`); a line of seven or eight, one reversal after its turn.  Beyond, a
-    robot turns once, with no other request: seven by two and more and lines of nine or more
-    were not swept around a turn, and eight side by side, turned right, reversed and turned
-    left, stopped (the lanes' ends more than a section apart: docs/turns.md).  The scenario's
+    after a turn, and a turn after a reversal, for any number side by side up to six stacked
+    (:func:`steered_built`); a line of seven or eight stacked, one reversal after its turn.
+    Beyond, a robot turns once, with no other request.  The scenario's
     check and the
     live controller's are both this one.  ``length``: the robot's slices (0: not known); four or
     more tunnels side by side turn only in a robot at least six slices long and at least as long
@@ -149,8 +152,8 @@ def steering_refusal(
             return None  # a line of up to eight: one reversal after its turn
     return (
         ("a request after a turn" if turns else "a turn after a reversal")
-        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels wide and "
-        f"{_word(STEERED_TUNNELS)} high, only, and a line of up to {_word(LINE_TUNNELS)} "
+        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels high (any number "
+        f"side by side), only, and a line of up to {_word(LINE_TUNNELS)} "
         "reverses once after its turn (the larger ones turn once, with no other request)"
     )
 

@@ -49,7 +49,8 @@ with a reversal, its last leg in at most 1.5 times the steps of the one before:
     python -m robomotion_actors.runs.steering --routes reverse-after-turn,u,s --boxes 8x4x2
 
 (``--unbuilt``: the controller sends the requests it would refuse, ``steering_refusal``, to try
-a shape or a family the roles are not yet said to be built for.)
+a shape or a family the roles are not yet said to be built for; ``--max-steps``: the steps a run
+may take, 3000 unless told: a U or an S of twelve side by side with loss needs more.)
 
 and how long a reversal asked during a turn is held (``--hold``: asked as soon as the turn is
 acknowledged, the L-mains hold it until the junction is gone; roles/turn.py ``holds_reverse``),
@@ -352,16 +353,17 @@ def route_run(
     turn: str,
     *,
     unbuilt: bool = False,
+    max_steps: int = 3000,
 ) -> dict[str, Any]:
     """One run of the routes sweep, and whether it passed (``unbuilt``: the controller sends
-    requests it would refuse, to try them)."""
+    requests it would refuse, to try them; ``max_steps``: the steps a run may take)."""
     legs, requests, back = route_plan(family, turn)
     sim = Simulation(
         box_layout(*sides),
         model=model,
         seed=seed,
         goal=None,
-        max_steps=3000,
+        max_steps=max_steps,
         faults=Faults(drop=drop),
         control=[(kind, None, float(at)) for kind, at in requests],
         route=legs,
@@ -440,6 +442,12 @@ def main() -> None:
         action="store_true",
         help="routes: send the requests the controller refuses (to try them)",
     )
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        default=3000,
+        help="routes: the steps a run may take (twelve side by side with loss need more)",
+    )
     args = p.parse_args()
     if args.hold:
         for sides in args.boxes:
@@ -468,7 +476,7 @@ def main() -> None:
                                 try:
                                     r = route_run(
                                         family, sides, seed, model, drop, turn,
-                                        unbuilt=args.unbuilt,
+                                        unbuilt=args.unbuilt, max_steps=args.max_steps,
                                     )  # fmt: skip
                                 except ControlError as e:  # the controller refuses it
                                     p.error(f"{family} on box {'x'.join(map(str, sides))}: {e}")
