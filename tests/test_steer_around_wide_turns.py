@@ -30,7 +30,6 @@ MODELS = [("serial", 0.0), ("synchronous", 0.0), ("asynchronous", 0.3)]
 IDS = ["serial", "synchronous", "asynchronous-drop-0.3"]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("turn", TURNS, ids=["left", "right"])
 @pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
 def test_seven_tunnels_side_by_side_turn_twice_in_an_s(model, drop, turn, tmp_path):
@@ -42,6 +41,18 @@ def test_seven_tunnels_side_by_side_turn_twice_in_an_s(model, drop, turn, tmp_pa
     sims: list = []
     route("s", (8, 14, 2), model, drop, turn, tmp_path, sims=sims)
     acted_once(sims[0], "s")
+
+
+@pytest.mark.parametrize(("model", "drop"), MODELS, ids=IDS)
+def test_eight_tunnels_side_by_side_turn_right_reverse_and_turn_left(model, drop, tmp_path):
+    """Box 8 x 16 x 2: a right turn, 4 along the new axis, reversed, 4 back, a left turn, 4 on.
+    Reversed, the outer lane of the left turn is the right turn's outer one, and the lanes inside
+    it lie further on: the prep across through an L-child-2 at a lane's backend found nobody
+    outward (every run of it stopped).  Clean now (the L-child-2 says nobody is there, and its
+    L-main hands the question on ahead)."""
+    sims: list = []
+    route("turn-reverse-turn", (8, 16, 2), model, drop, "turn-right", tmp_path, sims=sims)
+    acted_once(sims[0], "turn-reverse-turn")
 
 
 J = o.JUNCTION

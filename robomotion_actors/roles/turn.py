@@ -1672,8 +1672,8 @@ _GPL_NOBODY = 1 << 34  # L-main flags: the last answer across was nobody's (no L
 _GP_NOBODY = 1 << 48  # L-child-2 ``relaying``: a relayed J_GPREP found no L-group outward
 NOBODY = -1  # the answer (NOBODY,) of an L-child-2 to a J_GPREP: no L-group of that tunnel here
 _GP_OUT, _GP_IN = 44, 46  # L-child-2 ``relaying`` bits: a relayed J_GPREP, each way
-# Counts of lane ``k`` (``2 k`` slices on) in fields of 8 bits, above every other flag (bits 28
-# to 30 and 33 to 35 free): up to 128 tunnels side by side.  INIT-LMAIN sends the tentative
+# Counts of lane ``k`` (``2 k`` slices on) in fields of 8 bits, above every other flag (bit 35
+# free): up to 128 tunnels side by side.  INIT-LMAIN sends the tentative
 # count as a body int of its own (:func:`gtent_on`): a body int is 32 bits, the flags are not.
 _GK_BITS = 255
 _GTENT = 41  # L-main flags, 8 bits: k + 1 of the tentative count a J_GPREP found (1 holds)
