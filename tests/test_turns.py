@@ -447,10 +447,10 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
     tunnels (tests/test_steer_around_turns.py), and any robot up to six by six, four stacked and
-    six side by side among them, and any number side by side (seven, eight and nine among them:
-    tests/test_steer_around_wide_turns.py); a line of seven stacked reverses once after its turn
-    and is refused any other request around it, and ten stacked are refused a turn, in one
-    line."""
+    six side by side among them, and any number side by side one or two high (seven, eight and
+    nine among them: tests/test_steer_around_wide_turns.py), not eight by four; a line of seven
+    stacked reverses once after its turn and is refused any other request around it, and ten
+    stacked are refused a turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -497,6 +497,10 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
         ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
         for kind in ("reverse", "turn-right"):
             ctl.request(kind)
+    wider = Simulation(box(8, 16, 8), seed=1, goal=None, max_steps=10).controller
+    wider.request("turn-left")  # eight by four: a turn alone
+    with pytest.raises(ControlError, match="or two high, only"):
+        wider.request("reverse")
     seven = Simulation(box(8, 2, 14), seed=1, goal=None, max_steps=10).controller
     seven.request("turn-left")
     seven.request("reverse")  # a line of seven stacked: one reversal after its turn

@@ -72,10 +72,11 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
 def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reverse_once():
     """The scenario takes any request around a turn (a reversal, two, a second turn, a turn
     after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four, of the cubes
-    of side 10 and 12, of six by two, of a line of six and of any number side by side (seven,
-    eight and nine in a line, seven and eight by two; tests/test_steer_around_turns.py and
-    test_steer_around_wide_turns.py run some); of a line of seven or eight stacked, one reversal
-    after its turn; of the cube of side 14 (seven stacked), a turn alone."""
+    of side 10 and 12, of six by two, of a line of six and of any number side by side one or
+    two high (seven, eight and nine in a line, seven and eight by two;
+    tests/test_steer_around_turns.py and test_steer_around_wide_turns.py run some); of a line of
+    seven or eight stacked, one reversal after its turn; of the cube of side 14 and of eight by
+    four, a turn alone."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     around = (
         [turn, reverse],
@@ -105,8 +106,14 @@ def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reve
         for control in around[1:]:
             with pytest.raises(ValueError, match="reverses once after its turn"):
                 Scenario.from_dict({"world": world, "control": control})
-    # Seven or more stacked by anything: a turn, with no request around it.
-    for world in ({"shape": "box", "sides": [8, 4, 14]}, {"size": 14}):
+    # Seven or more stacked by anything, seven or more side by side three or more high: a turn,
+    # with no request around it (eight by four stopped once in 72 runs around its turn).
+    for world in (
+        {"shape": "box", "sides": [8, 4, 14]},
+        {"size": 14},
+        {"shape": "box", "sides": [8, 16, 8]},
+        {"shape": "box", "sides": [8, 14, 6]},
+    ):
         Scenario.from_dict({"world": world, "control": [turn]})
         with pytest.raises(ValueError, match="reverses once after its turn"):
             Scenario.from_dict({"world": world, "control": around[0]})

@@ -77,7 +77,8 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
 
 LINE_TUNNELS = 8  # a line (one tunnel high or wide) of up to this many reverses once after its turn
 TURN_LANES = 128  # a turn: at most this many side by side (lane k's prep counts 2 k in 8 bits)
-STEERED_TUNNELS = 6  # around a turn: at most this many stacked (the cube of side 12)
+STEERED_TUNNELS = 6  # around a turn: at most this many each way (the cube of side 12) ...
+STEERED_WIDE_LEVELS = 2  # ... or any number side by side up to this many stacked
 
 
 def turn_built(lanes: int, levels: int) -> bool:
@@ -91,16 +92,15 @@ def turn_built(lanes: int, levels: int) -> bool:
 
 
 def steered_built(lanes: int, levels: int) -> bool:
-    """Are requests around a turn built (any request after it, a turn after a reversal)?  For
-    any number of tunnels side by side that turns (:func:`turn_built`: up to a hundred and
-    twenty-eight), and up to six stacked, the cubes of side 10 and 12 among them: what the
-    sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
-    "Requests around the turn of six by two: the preps").  Side by side nothing depends on
-    the number of lanes any more: a prep across that finds nobody of the lane inside at its
-    slice (after a turn the lanes' ends lie rows apart) is handed on along the lane to where
-    that one begins ("Seven or more side by side: the prep across handed on"; swept up to twelve
-    side by side, one and two high)."""
-    return levels <= STEERED_TUNNELS
+    """Are requests around a turn built (any request after it, a turn after a reversal)?  Up
+    to six tunnels side by side and six stacked, the cubes of side 10 and 12 among them, and
+    any number side by side that turns (:func:`turn_built`) one or two high: what the sweeps
+    ran clean (docs/turns.md, "Requests around the turns of the larger robots", "Requests
+    around the turn of six by two: the preps", "Seven or more side by side: the prep across
+    handed on": a prep across that finds nobody of the lane inside at its slice is handed on
+    along the lane, so nothing there depends on the lanes; swept up to twelve side by side one
+    and two high, and seven by three, while eight by four stopped once in 72 runs)."""
+    return (lanes <= STEERED_TUNNELS or levels <= STEERED_WIDE_LEVELS) and levels <= STEERED_TUNNELS
 
 
 TURN_LANES_LONG = 4  # this many tunnels side by side or more turn only in a robot of ...
@@ -123,8 +123,9 @@ def steering_refusal(
     stacked after ``turns`` turns and ``reversals`` reversals (``None``: it can).  What the
     roles are built for: a reversal of any robot; a turn of a robot of any number of tunnels
     stacked and up to a hundred and twenty-eight side by side (:func:`turn_built`); any request
-    after a turn, and a turn after a reversal, for any number side by side up to six stacked
-    (:func:`steered_built`); a line of seven or eight stacked, one reversal after its turn.
+    after a turn, and a turn after a reversal, up to six by six and for any number side by side
+    one or two high (:func:`steered_built`); a line of seven or eight stacked, one reversal
+    after its turn.
     Beyond, a robot turns once, with no other request.  The scenario's
     check and the
     live controller's are both this one.  ``length``: the robot's slices (0: not known); four or
@@ -152,8 +153,9 @@ def steering_refusal(
             return None  # a line of up to eight: one reversal after its turn
     return (
         ("a request after a turn" if turns else "a turn after a reversal")
-        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels high (any number "
-        f"side by side), only, and a line of up to {_word(LINE_TUNNELS)} "
+        + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels wide and "
+        f"{_word(STEERED_TUNNELS)} high, or {_word(STEERED_WIDE_LEVELS)} high, only, and a line "
+        f"of up to {_word(LINE_TUNNELS)} "
         "reverses once after its turn (the larger ones turn once, with no other request)"
     )
 
