@@ -136,8 +136,9 @@ on").
 Not built yet (see docs/turns.md): a turn of more than a hundred and twenty-eight side by
 side (the counts' eight bits), refused by the scenario; any request around a turn (after it, or
 a turn after a reversal) of seven or more stacked but one reversal after the turn of a line of
-seven or eight; a turn of four or more side by side in a robot shorter than six slices or than
-its tunnels side by side.
+seven or eight, and of seven or more side by side three or more high (eight by four stopped once
+at a second turn, with every prep across answered); a turn of four or more side by side in a
+robot shorter than six slices or than its tunnels side by side.
 """
 
 from __future__ import annotations
