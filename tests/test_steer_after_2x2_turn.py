@@ -128,8 +128,8 @@ def test_after_a_reversal_two_by_two_tunnels_turn_and_reverse_again(
 def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     """The scenario takes a reversal after a turn, a turn after a reversal and a second turn of a
     box a x 4 x 4 (tests/test_steer_around_turns.py runs them), and of boxes a x 4 x 6 and
-    a x 2 x 14 too (up to six side by side, any number stacked); of a box a x 14 x 4 (seven side
-    by side) a turn and nothing after it; the controller likewise, live."""
+    a x 2 x 14 too (up to six side by side, any number stacked); of a box a x 14 x 6 (seven side
+    by side three high) a turn and nothing after it; the controller likewise, live."""
     from robomotion_actors.runs.builders import box
     from robomotion_actors.runs.sim import Simulation
 
@@ -143,7 +143,7 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
         ):
             control = [{"request": r, "at": 3 + 10 * i} for i, r in enumerate(requests)]
             Scenario.from_dict({**world, "control": control})
-    taller = {"world": {"shape": "box", "sides": [8, 14, 4]}}
+    taller = {"world": {"shape": "box", "sides": [8, 14, 6]}}
     Scenario.from_dict({**taller, "control": [{"request": "turn-left", "at": 3}]})
     with pytest.raises(ValueError, match="the larger ones turn once, with no other request"):
         Scenario.from_dict(
@@ -163,7 +163,7 @@ def test_two_by_two_tunnels_take_a_reversal_with_a_turn_and_a_second_turn():
     tall = Simulation(box(8, 2, 14), seed=1, goal=None, max_steps=10).controller
     for kind in kinds:
         tall.request(kind)
-    tall = Simulation(box(8, 14, 4), seed=1, goal=None, max_steps=10).controller
+    tall = Simulation(box(8, 14, 6), seed=1, goal=None, max_steps=10).controller
     tall.request("turn-left")
     with pytest.raises(ControlError, match="the larger ones turn once, with no other request"):
         tall.request("turn-right")

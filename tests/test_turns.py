@@ -322,12 +322,13 @@ def test_a_robot_two_or_more_high_turns_only_if_as_long_as_its_tunnels_side_by_s
     controller.request("reverse")  # a reversal: any length
 
 
-def test_a_request_around_a_turn_needs_a_robot_as_long_as_its_tunnels_side_by_side():
-    """A second turn of six side by side four slices long (boxes 4 x 12 x 2, 4 x 12 x 4) stopped,
-    the lanes' ends more than a section apart; four by two four long (box 4 x 8 x 4) took every
-    request around its turn.  So a line shorter than its tunnels side by side turns, but no
-    request around that turn (a reversal after it, a second turn) is taken, nor a turn after a
-    reversal; in one line, by the scenario and the live controller."""
+def test_a_line_shorter_than_its_tunnels_side_by_side_takes_any_request_around_its_turn():
+    """A second turn of six side by side four slices long (boxes 4 x 12 x 2, 4 x 12 x 4) and of
+    eight six long (6 x 16 x 2) had stopped, the lanes' ends more than a section apart; with the
+    prep across handed on they ran clean (docs/turns.md, "After the merge of both").  So a line
+    (one tunnel high) takes any request around its turn at any length; a robot two or more
+    high shorter than its tunnels side by side is refused the turn itself (the test above),
+    and so a request around it, by the scenario and the live controller, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -335,21 +336,22 @@ def test_a_request_around_a_turn_needs_a_robot_as_long_as_its_tunnels_side_by_si
         control = [{"request": r, "at": 3 + 30 * i} for i, r in enumerate(requests)]
         return Scenario.from_dict({"world": {"shape": "box", "sides": sides}, "control": control})
 
-    for requests in (["turn-left", "reverse"], ["turn-right", "turn-left"]):
-        scenario([4, 8, 4], requests)
-        scenario([6, 12, 2], requests)
-        scenario([4, 12, 2], requests[:1])
-        with pytest.raises(ScenarioError) as info:
-            scenario([4, 12, 2], requests)
-        message = str(info.value)
-        assert "a request around a turn" in message and "at least six slices long" in message
-        assert "\n" not in message
-    with pytest.raises(ScenarioError, match="at least six slices long"):
-        scenario([4, 12, 2], ["reverse", "turn-left"])
+    around = (["turn-left", "reverse"], ["turn-right", "turn-left"], ["reverse", "turn-left"])
+    for requests in around:
+        for sides in ([4, 8, 4], [6, 12, 2], [4, 12, 2], [6, 16, 2], [4, 16, 2]):
+            scenario(sides, requests)
+    with pytest.raises(ScenarioError) as info:
+        scenario([4, 12, 4], ["reverse", "turn-left"])
+    message = str(info.value)
+    assert "a request around a turn" in message and "at least six slices long" in message
+    assert "\n" not in message
     controller = Simulation(box(4, 12, 2), seed=1, goal=None, max_steps=10).controller
-    controller.request("turn-left")
+    for kind in ("turn-left", "reverse", "turn-right"):
+        controller.request(kind)
+    controller = Simulation(box(4, 12, 4), seed=1, goal=None, max_steps=10).controller
+    controller.request("reverse")
     with pytest.raises(ControlError, match="a request around a turn .* at least six slices long"):
-        controller.request("reverse")
+        controller.request("turn-left")
 
 
 def test_the_controller_numbers_turns_apart_from_reversals_and_waits_for_their_own_ack():
@@ -482,8 +484,10 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     (tests/test_turns_2x2.py), after a reversal too, reverses after a turn
     (tests/test_steer_after_2x2_turn.py) and turns a second time, and so do three stacked
     tunnels (tests/test_steer_around_turns.py), and any robot up to six by six, four stacked and
-    six side by side among them; a line of seven reverses once after its turn and is refused any
-    other request around it, and ten stacked are refused a turn, in one line."""
+    six side by side among them, and any number side by side one or two high (seven, eight and
+    nine among them: tests/test_steer_around_wide_turns.py), and any number stacked up to six side
+    by side (seven stacked among them); not eight by four nor seven by three, which turn but
+    are refused any request around the turn, in one line."""
     from robomotion_actors.runs.controller import ControlError
     from robomotion_actors.runs.sim import Simulation
 
@@ -521,13 +525,27 @@ def test_the_controller_takes_a_live_request_after_a_turn_of_side_by_side_tunnel
     six = Simulation(box(8, 12, 4), seed=1, goal=None, max_steps=10).controller
     for kind in ("turn-left", "reverse", "turn-left", "reverse", "turn-right"):
         six.request(kind)  # six by two: any request around its turn
-    seven = Simulation(box(8, 14, 2), seed=1, goal=None, max_steps=10).controller
-    seven.request("turn-left")
-    seven.request("reverse")  # a line of seven: one reversal after its turn
-    for kind in ("reverse", "turn-left"):
-        with pytest.raises(ControlError, match="a request after a turn is built"):
-            seven.request(kind)
-    seven = Simulation(box(8, 14, 2), seed=1, goal=None, max_steps=10).controller
+    # seven or more side by side: any request around the turn too (the prep across handed on:
+    # tests/test_steer_around_wide_turns.py)
+    for sides in ((8, 14, 2), (8, 14, 4), (8, 16, 2), (10, 18, 2)):
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("turn-left", "reverse", "turn-left", "reverse", "turn-right"):
+            ctl.request(kind)
+        ctl = Simulation(box(*sides), seed=1, goal=None, max_steps=10).controller
+        for kind in ("reverse", "turn-right"):
+            ctl.request(kind)
+    wider = Simulation(box(8, 16, 8), seed=1, goal=None, max_steps=10).controller
+    wider.request("turn-left")  # eight by four: a turn alone
+    with pytest.raises(ControlError, match="any number side by side up to two high, only"):
+        wider.request("reverse")
+    tall = Simulation(box(8, 2, 14), seed=1, goal=None, max_steps=10).controller
+    for kind in ("turn-left", "reverse", "reverse", "turn-left"):
+        tall.request(kind)  # seven stacked: any request around its turn (any number stacked)
+    seven = Simulation(box(8, 14, 6), seed=1, goal=None, max_steps=10).controller
+    seven.request("turn-left")  # seven by three: a turn alone
+    with pytest.raises(ControlError, match="a request after a turn is built"):
+        seven.request("reverse")
+    seven = Simulation(box(8, 14, 6), seed=1, goal=None, max_steps=10).controller
     seven.request("reverse")
     with pytest.raises(ControlError, match="a turn after a reversal is built"):
         seven.request("turn-left")

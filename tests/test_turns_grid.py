@@ -69,13 +69,14 @@ def test_the_cube_of_side_8_turns_and_travels_on_in_sixteen_aligned_tunnels(
     check_turned(sides, kind, *run, ends=3)
 
 
-def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reverse_once():
+def test_requests_around_a_turn_are_taken_up_to_six_side_by_side_or_two_high():
     """The scenario takes any request around a turn (a reversal, two, a second turn, a turn
-    after a reversal) of the cube of side 8, of a box a x 6 x 4, of five by four, of the cubes
-    of side 10 and 12, of six by two and of a line of six (tests/test_steer_around_turns.py runs
-    some), and of up to six side by side any number stacked (seven, eight, twelve and twenty
-    stacked, six by seven); of a line of seven or eight side by side, one reversal after its
-    turn; of a line of nine or more side by side and of the cube of side 14, a turn alone."""
+    after a reversal) of the cubes of side 8, 10 and 12, of a box a x 6 x 4, of five by four,
+    of up to six side by side any number stacked (seven, eight, twelve, twenty stacked, six by
+    seven), and of any number side by side one or two high (seven, eight and nine in a line,
+    seven and eight by two, short lines of six and eight); tests/test_steer_around_turns.py and
+    test_steer_around_wide_turns.py run some.  Of the cube of side 14, eight by four and seven
+    by three, a turn alone (eight by four stopped once in 72 runs around its turn)."""
     turn, reverse = {"request": "turn-left", "at": 3}, {"request": "reverse", "at": 90}
     around = (
         [turn, reverse],
@@ -94,25 +95,28 @@ def test_turns_up_to_six_by_six_take_any_request_around_them_lines_of_eight_reve
         {"shape": "box", "sides": [8, 2, 12]},
         {"shape": "box", "sides": [8, 2, 14]},
         {"shape": "box", "sides": [8, 2, 16]},
+        {"shape": "box", "sides": [8, 4, 14]},
         {"shape": "box", "sides": [8, 4, 24]},
         {"shape": "box", "sides": [8, 12, 14]},
         {"shape": "box", "sides": [4, 2, 40]},
+        {"shape": "box", "sides": [8, 14, 2]},
+        {"shape": "box", "sides": [8, 16, 2]},
+        {"shape": "box", "sides": [8, 16, 4]},
+        {"shape": "box", "sides": [10, 18, 2]},
+        {"shape": "box", "sides": [4, 12, 2]},
+        {"shape": "box", "sides": [6, 16, 2]},
     ):
         for control in around:
             Scenario.from_dict({"world": world, "control": control})
-    # A line of seven or eight side by side: one reversal after its turn, nothing else around
-    # it (eight side by side, turned right, reversed and turned left, stopped: docs/turns.md).
-    for sides in ([8, 16, 2], [8, 14, 2]):
-        world = {"shape": "box", "sides": sides}
-        Scenario.from_dict({"world": world, "control": around[0]})
-        for control in around[1:]:
-            with pytest.raises(ValueError, match="reverses once after its turn"):
-                Scenario.from_dict({"world": world, "control": control})
-    # A line of nine or more, and seven or more by anything: a turn, with no request around it.
-    for world in ({"shape": "box", "sides": [10, 18, 2]}, {"size": 14}):
+    for world in (
+        {"size": 14},
+        {"shape": "box", "sides": [8, 16, 8]},
+        {"shape": "box", "sides": [8, 14, 6]},
+    ):
         Scenario.from_dict({"world": world, "control": [turn]})
-        with pytest.raises(ValueError, match="reverses once after its turn"):
-            Scenario.from_dict({"world": world, "control": around[0]})
+        for control in around:
+            with pytest.raises(ValueError, match=r"up to six tunnels side by side \(any number"):
+                Scenario.from_dict({"world": world, "control": control})
 
 
 def test_turns_of_up_to_128_tunnels_side_by_side_and_any_number_stacked_are_accepted():

@@ -82,8 +82,8 @@ def test_stacked_tunnels_may_turn_and_take_any_request_around_it_any_number_stac
     """The scenario takes a turn of a box a x 2 x 6 and up, and any request around it (a
     reversal after it, a turn after a reversal, a second turn: tests/test_steer_around_turns.py,
     the sweeps of docs/turns.md), any number stacked (a x 2 x 14, a x 2 x 16, a x 4 x 12 and
-    a x 2 x 40 among them: swept up to twelve stacked); of a x 14 x 2 (seven side by side in a
-    line) a turn and one reversal after it, no second turn."""
+    a x 2 x 40 among them: swept up to twelve stacked); of a x 14 x 6 (seven side by side three
+    high) a turn, and nothing around it."""
     for sides, control in (
         ([8, 2, 6], [("turn-left", 3)]),
         ([8, 2, 6], [("turn-left", 3), ("reverse", 90), ("turn-left", 120)]),
@@ -104,10 +104,10 @@ def test_stacked_tunnels_may_turn_and_take_any_request_around_it_any_number_stac
                 "control": [{"request": r, "at": at} for r, at in control],
             }
         )
-    with pytest.raises(ValueError, match="a line of up to eight reverses once after its turn"):
+    with pytest.raises(ValueError, match="the larger ones turn once, with no other request"):
         Scenario.from_dict(
             {
-                "world": {"shape": "box", "sides": [8, 14, 2]},
+                "world": {"shape": "box", "sides": [8, 14, 6]},
                 "control": [
                     {"request": r, "at": at} for r, at in (("turn-left", 3), ("turn-left", 90))
                 ],

@@ -75,9 +75,9 @@ def tunnel_of_cell(cell: int) -> tuple[int, int]:
     return (y // 2, z // 2)
 
 
-LINE_TUNNELS = 8  # a line (one tunnel high or wide) of up to this many reverses once after its turn
 TURN_LANES = 128  # a turn: at most this many side by side (lane k's prep counts 2 k in 8 bits)
-STEERED_TUNNELS = 6  # around a turn: at most this many side by side (any number stacked)
+STEERED_TUNNELS = 6  # around a turn: any number stacked up to this many side by side ...
+STEERED_WIDE_LEVELS = 2  # ... or any number side by side up to this many stacked
 
 
 def turn_built(lanes: int, levels: int) -> bool:
@@ -92,14 +92,19 @@ def turn_built(lanes: int, levels: int) -> bool:
 
 def steered_built(lanes: int, levels: int) -> bool:
     """Are requests around a turn built (any request after it, a turn after a reversal)?  Up
-    to six tunnels side by side, any number stacked, the cubes of side 10 and 12 among them:
-    what the sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
-    "Requests around the turn of six by two: the preps", "Swept again: stacked tunnels around a
-    turn, and short robots": up to twelve stacked).  Nothing that depends on the levels is
-    left: the levels agree one by one, top-down, with no count (J_LEVEL, as for a turn alone);
-    a reversal goes along each tunnel, front assembly asks only below and left, disassembly
-    above and right; only the time grows (the prep takes a round trip a level)."""
-    return lanes <= STEERED_TUNNELS and levels >= 1
+    to six tunnels side by side and any number stacked, the cubes of side 10 and 12 among
+    them, or any number side by side that turns (:func:`turn_built`) one or two high: what the
+    sweeps ran clean (docs/turns.md, "Requests around the turns of the larger robots",
+    "Requests around the turn of six by two: the preps", "Seven or more side by side: the prep
+    across handed on", "Swept again: stacked tunnels around a turn, and short robots").
+    Nothing that depends on the levels is left: the levels agree one by one, top-down, with no
+    count (J_LEVEL, as for a turn alone); a reversal goes along each tunnel, front assembly
+    asks only below and left, disassembly above and right (swept up to twelve stacked, 24 by
+    hand).  Nor on the lanes: a prep across that finds nobody of the lane inside at its slice
+    is handed on along the lane (swept up to twelve side by side one and two high); but eight
+    by four stopped once in 72 runs (box 8 x 16 x 8, not traced), so seven or more side by
+    side three or more high are refused (seven by three ran clean, one seed)."""
+    return lanes <= STEERED_TUNNELS or levels <= STEERED_WIDE_LEVELS
 
 
 TURN_LANES_LONG = 4  # the soak draws its turning runs of this many tunnels side by side or more
@@ -107,21 +112,18 @@ TURN_LENGTH = 8  # ... at least this many slices long (the length the first swee
 # side by side ran)
 
 
-def turn_length(lanes: int, levels: int, around: bool = False) -> int:
+def turn_length(lanes: int, levels: int) -> int:
     """The fewest slices a robot of ``lanes`` tunnels side by side and ``levels`` stacked turns
-    in (``around``: and takes a request around a turn, after it or a turn after a reversal; 0:
-    any length; a box's sides are even, the shortest 4).  A line (one tunnel high), a turn
-    alone: any length (lines of up to sixteen side by side four and six slices long swept
-    clean).  Otherwise at least as long as its tunnels side by side: a right turn of box
-    4 x 24 x 4 stopped (twelve by two, four slices long: the prep across never ended, two lanes
-    of the bottom level never answered across), and of 6 x 24 x 4; a second turn of 4 x 12 x 2
-    and 4 x 12 x 4 (six side by side, four long: the lanes' ends more than a section apart, as
-    for eight side by side at length 8).  Box 4 x 8 x 4 (four by two, four long) ran clean, a
-    turn and every request around it (docs/turns.md, "Swept again: stacked tunnels around a
-    turn, and short robots")."""
-    if levels == 1 and not around:
-        return 0
-    return lanes + lanes % 2
+    in, and takes any request around its turn in (0: any length; a box's sides are even, the
+    shortest 4).  A line (one tunnel high): any length (up to sixteen side by side four and
+    six slices long swept clean, a turn and every request around it: the second turns of
+    4 x 12 x 2 and 6 x 16 x 2, which stopped before the prep across was handed on, ran clean
+    after).  Two or more high: at least as long as its tunnels side by side (a right turn of
+    box 4 x 24 x 4 stopped, twelve by two four slices long: two lanes of the bottom level never
+    answered the prep across; and of 6 x 24 x 4; box 4 x 8 x 4 ran clean, a turn and every
+    request around it: docs/turns.md, "Swept again: stacked tunnels around a turn, and short
+    robots")."""
+    return 0 if levels == 1 else lanes + lanes % 2
 
 
 def steering_refusal(
@@ -132,18 +134,13 @@ def steering_refusal(
     roles are built for: a reversal of any robot; a turn of a robot of any number of tunnels
     stacked and up to a hundred and twenty-eight side by side (:func:`turn_built`); any request
     after a turn, and a turn after a reversal, up to six side by side and any number stacked
-    (the cube of side 12 among them; :func:`steered_built`); a line of seven or eight side by
-    side, one reversal after its turn.  Beyond, a robot turns once, with no other request:
-    seven by two and more and lines of nine or more side by side were not swept around a turn,
-    and eight side by side, turned right, reversed and turned left, stopped (the lanes' ends
-    more than a section apart: docs/turns.md).  The scenario's
+    (the cube of side 12 among them), or any number side by side one or two high
+    (:func:`steered_built`).  Beyond, a robot turns once, with no other request.  The scenario's
     check and the
     live controller's are both this one.  ``length``: the robot's slices (0: not known); a line
-    (one tunnel high) turns at any length, a robot two or more high, and any robot around its
-    turn, only in one at least as long as its tunnels side by side (:func:`turn_length`: boxes
-    4 x 24 x 4, 6 x 24 x 4 stopped at a turn, 4 x 12 x 2 and 4 x 12 x 4 at a second turn; the
-    old rule's six slices at least, for four or more side by side, is gone: box 4 x 8 x 4 ran
-    clean)."""
+    (one tunnel high) turns at any length, a robot two or more high only in one at least as
+    long as its tunnels side by side (:func:`turn_length`: boxes 4 x 24 x 4, 6 x 24 x 4 stopped
+    at a turn; box 4 x 8 x 4 ran clean)."""
     if kind == REVERSE and not turns:
         return None
     if kind != REVERSE and not turn_built(lanes, levels):
@@ -151,25 +148,20 @@ def steering_refusal(
             f"turns are built for a robot of up to {_word(TURN_LANES)} tunnels side by side, "
             "only (the roles count lane k's prep, 2 k, in eight bits)"
         )
-    around = bool(turns or reversals)
-    if 0 < length < turn_length(lanes, levels, around):
-        what = "a request around a turn" if around else "a turn"
+    if 0 < length < turn_length(lanes, levels):
+        what = "a request around a turn" if turns or reversals else "a turn"
         return (
             f"{what} of {_word(lanes)} tunnels side by side, {_word(levels)} high, is built for "
-            f"a robot at least {_word(turn_length(lanes, levels, around))} slices long, only "
+            f"a robot at least {_word(turn_length(lanes, levels))} slices long, only "
             f"(this one: {length})"
         )
     if not (turns or reversals) or steered_built(lanes, levels):
         return None
-    line = lanes == 1 or levels == 1
-    if line and kind == REVERSE and turns == 1 and not reversals:
-        if max(lanes, levels) <= LINE_TUNNELS:
-            return None  # a line of up to eight: one reversal after its turn
     return (
         ("a request after a turn" if turns else "a turn after a reversal")
         + f" is built for a robot of up to {_word(STEERED_TUNNELS)} tunnels side by side "
-        f"(any number stacked), only, and a line of up to {_word(LINE_TUNNELS)} "
-        "reverses once after its turn (the larger ones turn once, with no other request)"
+        f"(any number stacked), or any number side by side up to {_word(STEERED_WIDE_LEVELS)} "
+        "high, only (the larger ones turn once, with no other request)"
     )
 
 
