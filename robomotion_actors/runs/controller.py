@@ -103,7 +103,7 @@ def steered_built(lanes: int, levels: int) -> bool:
     hand).  Nor on the lanes: a prep across that finds nobody of the lane inside at its slice
     is handed on along the lane (swept up to twelve side by side one and two high); but eight
     by four stopped once in 72 runs (box 8 x 16 x 8, not traced), so seven or more side by
-    side three or more high are refused (seven by three ran clean, one seed)."""
+    side three or more high are refused (seven by three ran clean, seeds 1 to 3)."""
     return lanes <= STEERED_TUNNELS or levels <= STEERED_WIDE_LEVELS
 
 
