@@ -20,8 +20,19 @@ from robomotion_actors.runs import steering
         (["--routes", "l", "--boxes", "2x4x4"], "'2x4x4': a box is"),
         (["--routes", "l,zz"], "'zz': choose from l, reverse-after-turn"),
         (["--routes", "u", "--boxes", "8x16x16", "--seeds", "1"], "u on box 8x16x16: "),
+        (["--routes", "l", "--max-steps", "0"], "'0': a number of steps, at least 1"),
+        (["--routes", "l", "--max-steps", "many"], "'many': a number of steps, at least 1"),
     ],
-    ids=["odd-side", "two-sides", "not-a-number", "too-short", "unknown-family", "refused"],
+    ids=[
+        "odd-side",
+        "two-sides",
+        "not-a-number",
+        "too-short",
+        "unknown-family",
+        "refused",
+        "no-steps",
+        "steps-not-a-number",
+    ],
 )
 def test_a_bad_sweep_is_one_line_and_exit_2(argv, message, monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", ["steering.py", *argv])

@@ -405,6 +405,12 @@ _HEADING = {
 }
 
 
+def headed(heading: str, request: str) -> str:
+    """The heading (``+x``, ``-x``, ``+y``, ``-y``) of a robot heading ``heading`` once
+    ``request`` (``reverse``, ``turn-left``, ``turn-right``) has taken effect."""
+    return _HEADING[request][heading]
+
+
 class Leg(_Table):
     """One leg of a route (``runs/route.py``): ``length`` units towards ``direction``, as
     the centre of mass goes from where the leg before ended."""
@@ -540,7 +546,7 @@ class Scenario(_Table):
         order = self._control_in_order()
         heads = ["+x"]
         for c in order:
-            heads.append(_HEADING[c.request][heads[-1]])
+            heads.append(headed(heads[-1], c.request))
         at = 0
         for k, leg in enumerate(self.route):
             while heads[at] != leg.direction and at + 1 < len(heads):

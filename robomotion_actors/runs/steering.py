@@ -74,6 +74,7 @@ from ..transport import Faults
 from .builders import box as box_layout
 from .builders import cube
 from .controller import ControlError
+from .scenario import headed
 from .sim import Simulation
 
 
@@ -295,39 +296,29 @@ def sweep_run(side: int, seed: int, faults: str, schedule: str, model: str) -> d
 # "turn-right"), its new axis ``a`` ("+y" or "-y") and ``b`` the opposite one.  Facing -y (after a
 # left turn, reversed) left is +x; facing +y it is -x.
 _OTHER = {"turn-left": "turn-right", "turn-right": "turn-left"}
-_LEFT_OF = {"+y": "-x", "-y": "+x", "-x": "-y", "+x": "+y"}
-_RIGHT_OF = {"+y": "+x", "-y": "-x", "-x": "+y", "+x": "-y"}
-
-
-def _turned(axis: str, kind: str) -> str:
-    return (_LEFT_OF if kind == "turn-left" else _RIGHT_OF)[axis]
-
-
-def _opposite(axis: str) -> str:
-    return ("-" if axis[0] == "+" else "+") + axis[1]
 
 
 def route_plan(family: str, t: str) -> tuple[list, list, bool]:
     """The legs, the requests (kind, at distance) and whether the route ends with a reversal."""
-    a = _turned("+x", t)
-    b = _opposite(a)
+    a = headed("+x", t)
+    b = headed(a, "reverse")
     if family == "l":  # one turn: the L-shaped route of the turn tests
         return [("+x", 3), (a, 8)], [(t, 2)], False
     if family == "reverse-after-turn":
         return [("+x", 3), (a, 4), (b, 4)], [(t, 2), ("reverse", 7)], True
     if family in ("u", "s"):  # a second turn the same way (a U) or the other way (an S)
         second = t if family == "u" else _OTHER[t]
-        c = _turned(a, second)
-        legs = [("+x", 3), (a, 5), (c, 4), (_opposite(c), 4)]
+        c = headed(a, second)
+        legs = [("+x", 3), (a, 5), (c, 4), (headed(c, "reverse"), 4)]
         return legs, [(t, 2), (second, 6), ("reverse", 12)], True
     if family == "turn-after-reversal":
-        c = _turned("-x", t)
-        legs = [("+x", 3), ("-x", 4), (c, 4), (_opposite(c), 4)]
+        c = headed("-x", t)
+        legs = [("+x", 3), ("-x", 4), (c, 4), (headed(c, "reverse"), 4)]
         return legs, [("reverse", 3), (t, 6), ("reverse", 11)], True
     if family == "turn-reverse-reverse":  # two reversals after a turn
         return [("+x", 3), (a, 4), (b, 4), (a, 4)], [(t, 2), ("reverse", 7), ("reverse", 11)], True
     if family == "turn-reverse-turn":
-        c = _turned(b, "turn-left")
+        c = headed(b, "turn-left")
         legs = [("+x", 3), (a, 4), (b, 4), (c, 4)]
         return legs, [(t, 2), ("reverse", 7), ("turn-left", 10)], False
     raise ValueError(f"unknown route family {family!r}; choose from {', '.join(ROUTES)}")
@@ -401,6 +392,17 @@ def _boxes(text: str) -> list[tuple[int, int, int]]:
     return boxes
 
 
+def _positive(text: str) -> int:
+    """``--max-steps``: a whole number of steps, at least 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: a number of steps, at least 1")
+    return n
+
+
 def _families(text: str) -> list[str]:
     """``--routes``: families of :data:`ROUTES`, comma-separated."""
     families = [f for f in text.split(",") if f]
@@ -444,7 +446,7 @@ def main() -> None:
     )
     p.add_argument(
         "--max-steps",
-        type=int,
+        type=_positive,
         default=3000,
         help="routes: the steps a run may take (twelve side by side with loss need more)",
     )
